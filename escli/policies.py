@@ -1,4 +1,4 @@
-"""Policies over a flat float32 θ: layers are views into θ, so perturbing θ perturbs the net.
+"""Policies over a flat float32 θ: layers read θ in place, so perturbing θ perturbs the net.
 
 Layout of θ for an MLP: for each layer, its weight matrix (in, out) row-major, then its bias
 (out,). Observations are normalised inside the policy with the run's running statistics and
@@ -16,10 +16,16 @@ from escli.errors import SpecError
 from escli.obstat import CLIP
 from escli.spec import PolicySpec
 
+
+def _elu(v: np.ndarray, out: np.ndarray) -> None:
+    np.copyto(out, np.where(v > 0, v, np.expm1(np.minimum(v, 0.0))), casting="same_kind")
+
+
+# Each is called as f(v, out) and writes the activation of v into `out`.
 ACTIVATIONS = {
-    "tanh": np.tanh,
-    "relu": lambda x: np.maximum(x, 0.0, out=x),
-    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    "tanh": np.tanh,  # a ufunc: the second positional argument is `out`
+    "relu": lambda v, out: np.maximum(v, 0.0, out=out),
+    "elu": _elu,
 }
 
 
@@ -77,7 +83,17 @@ def make_head(space: gym.Space, spec: PolicySpec) -> ActionHead:
 
 
 class MLPPolicy:
-    """An MLP `obs -> action` whose parameters are views of one flat θ (`d` = num_params)."""
+    """An MLP `obs -> action` over one flat θ (`d` = num_params).
+
+    Per step a numpy call costs more in dispatch than in arithmetic on vectors of 3 to 64
+    floats, so `act` is one clip, then one `np.dot` and one activation per layer:
+    - biases: each layer's (in, out) weights are followed in θ by its bias, so θ already holds
+      the (in + 1, out) matrix [W; b]; each layer's input vector ends in a constant 1.
+    - normalisation: clip((x − mean) / std, ±CLIP) = (clip(x, mean ± CLIP·std) − mean) / std,
+      so the first layer takes the raw, clipped x with the matrix [W / std; b − (mean / std) W],
+      folded once per episode by `begin_episode`, in float64 so that a large mean cancels as
+      exactly as it would after centring in float32.
+    """
 
     uses_obs_stats = True  # observations are normalised with the run's running statistics
 
@@ -88,8 +104,12 @@ class MLPPolicy:
         self.obs_dim = obs_dim
         self.head = head
         self._act = ACTIVATIONS[activation]
-        self._layers: list[tuple[np.ndarray, np.ndarray]] = []
+        # each layer's input with its trailing 1: float64 for the first, float32 after
+        self._inputs = [np.ones(obs_dim + 1)] + [np.ones(h + 1, np.float32) for h in hidden]
+        self._obs_view = self._inputs[0][:-1]
+        self._first_w = np.zeros((obs_dim + 1, sizes[1]))  # the folded first layer
         self.set_obs_norm(np.zeros(obs_dim, np.float32), np.ones(obs_dim, np.float32))
+        self.bind(np.zeros(self.num_params, np.float32))
 
     def init_theta(self, rng: np.random.Generator) -> np.ndarray:
         """normc initialisation: hidden layers column norm 1.0, output 0.01; biases zero."""
@@ -100,32 +120,43 @@ class MLPPolicy:
         return np.concatenate(parts)
 
     def bind(self, theta_d: np.ndarray) -> None:
-        """Use `theta_d` (float32, length d) as the parameters; later writes to it are seen."""
+        """Use `theta_d` (float32, length d) as the parameters, in place: later writes to it
+        take effect at the next `begin_episode` (which `rollout` calls)."""
         assert theta_d.dtype == np.float32 and theta_d.shape == (self.num_params,)
-        self._layers, pos = [], 0
+        mats, pos = [], 0
         for i, o in self.shapes:
-            w = theta_d[pos : pos + i * o].reshape(i, o)
-            b = theta_d[pos + i * o : pos + i * o + o]
-            self._layers.append((w, b))
-            pos += i * o + o
-
-    def begin_episode(self) -> None:
-        """Nothing to prepare: an MLP has no per-episode state."""
+            mats.append(theta_d[pos : pos + (i + 1) * o].reshape(i + 1, o))  # [W; b], a view
+            pos += (i + 1) * o
+        self._theta_w = mats[0]
+        mats[0] = self._first_w
+        # (matrix, where its activation goes, the next layer's input) for each hidden layer
+        self._hidden = [(w, x[:-1], x) for w, x in zip(mats, self._inputs[1:], strict=False)]
+        self._out_w = mats[-1]
+        self.begin_episode()
 
     def set_obs_norm(self, mean_o: np.ndarray, std_o: np.ndarray) -> None:
-        self._mean_o = np.asarray(mean_o, np.float32)
-        self._inv_std_o = (1.0 / np.asarray(std_o, np.float32)).astype(np.float32)
+        """Normalise observations with these statistics from the next `begin_episode` on."""
+        mean_o = np.asarray(mean_o, np.float64)
+        std_o = np.asarray(std_o, np.float32).astype(np.float64)
+        self._low_o, self._high_o = mean_o - CLIP * std_o, mean_o + CLIP * std_o
+        self._inv_std_o1 = (1.0 / std_o)[:, None]
+        self._mean_std_o = mean_o / std_o
+
+    def begin_episode(self) -> None:
+        """Fold the observation statistics into the first layer of the current θ."""
+        w, b = self._theta_w[:-1], self._theta_w[-1]
+        np.multiply(w, self._inv_std_o1, out=self._first_w[:-1])
+        np.subtract(b, self._mean_std_o @ w, out=self._first_w[-1])
 
     def act(self, obs):
-        """The action for one raw observation (the hot path: in-place ufuncs, no np.clip)."""
-        x = np.array(obs, dtype=np.float32)  # a copy: the env's array is never touched
-        x -= self._mean_o
-        x *= self._inv_std_o
-        np.minimum(np.maximum(x, -CLIP, out=x), CLIP, out=x)
-        for w, b in self._layers[:-1]:
-            x = self._act(x @ w + b)
-        w, b = self._layers[-1]
-        return self.head(x @ w + b)
+        """The action for one raw observation (the hot path: see the class docstring)."""
+        x, dot, f = self._obs_view, np.dot, self._act
+        np.minimum(np.maximum(obs, self._low_o, out=x), self._high_o, out=x)
+        x = self._inputs[0]
+        for w, out, nxt in self._hidden:
+            f(dot(x, w), out)
+            x = nxt
+        return self.head(dot(x, self._out_w))
 
 
 def make_policy(spec: PolicySpec, observation_space: gym.Space, action_space: gym.Space,
