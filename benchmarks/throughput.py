@@ -1,13 +1,19 @@
 """Throughput: `es train` steps/s against the machine's ceiling for the same env and cores.
 
 The ceiling is W independent processes, each a plain loop of `gymnasium.make(id)` stepping a
-numpy 64-64 tanh MLP of random (normc) weights, resets included. `es train` runs the same env
+numpy 64-64 tanh MLP of random weights, resets included. The weights are drawn as ES draws its
+first population, normc θ0 plus σ = 0.02 Gaussian noise, a new draw per episode (from a pool
+made before the clock starts): MuJoCo's cost per step depends on the actions, and a fixed θ0
+alone acts almost not at all (output column norm 0.01). On HalfCheetah-v5, θ0 ± σε episodes
+cost 3.6 % more per step than θ0 ones in the same loop, so a θ0-only ceiling would charge
+physics to es as overhead. `es train` runs the same env
 with W workers and 40 pairs for the same wall time; its steps/s come from its own counters
-(progress.csv, first iteration excluded). Rounds alternate the two; the ratio is the median.
-Physics cost per step depends on the actions taken, and ES's perturbed, learning policies do
-not act like the ceiling's fixed random one, so the ratio carries that difference too.
+(progress.csv, first iteration excluded). The machine's speed drifts (a shared VM: ±10 % within
+a minute), so each `es` run is sandwiched between two ceiling runs, C E C E … C, and its ratio
+is taken against the mean of its two neighbours; the reported ratio is the median of rounds.
+The es policies also learn during the run, which the ceiling's do not; that difference stays.
 
-    python benchmarks/throughput.py [--seconds 10] [--rounds 3] [--smoke]
+    python benchmarks/throughput.py [--seconds 10] [--rounds 3] [--envs Hopper-v5 ...] [--smoke]
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import es_run_rows, print_table, save  # noqa: E402
 
 ENVS = ("Hopper-v5", "HalfCheetah-v5")
+SIGMA, POOL = 0.02, 64  # the jobs' σ; perturbed weight sets a ceiling process cycles through
 
 
 def _ceiling_loop(env_id: str, seconds: float, seed: int, out) -> None:
@@ -35,10 +42,13 @@ def _ceiling_loop(env_id: str, seconds: float, seed: int, out) -> None:
     env = gym.make(env_id)
     rng = np.random.default_rng(seed)
     o, a = env.observation_space.shape[0], env.action_space.shape[0]
-    w1, w2, w3 = normc(rng, (o, 64), 1.0), normc(rng, (64, 64), 1.0), normc(rng, (64, a), 0.01)
-    b1, b2, b3 = np.zeros(64, np.float32), np.zeros(64, np.float32), np.zeros(a, np.float32)
+    theta0 = [normc(rng, (o, 64), 1.0), np.zeros(64), normc(rng, (64, 64), 1.0), np.zeros(64),
+              normc(rng, (64, a), 0.01), np.zeros(a)]
+    pool = [[(p + SIGMA * rng.standard_normal(p.shape)).astype(np.float32) for p in theta0]
+            for _ in range(POOL)]
     obs, _ = env.reset(seed=seed)
-    steps, end = 0, time.perf_counter() + seconds
+    w1, b1, w2, b2, w3, b3 = pool[0]
+    steps, episodes, end = 0, 0, time.perf_counter() + seconds
     while time.perf_counter() < end:
         for _ in range(50):
             x = np.asarray(obs, np.float32)
@@ -47,6 +57,8 @@ def _ceiling_loop(env_id: str, seconds: float, seed: int, out) -> None:
             steps += 1
             if terminated or truncated:
                 obs, _ = env.reset()
+                episodes += 1
+                w1, b1, w2, b2, w3, b3 = pool[episodes % POOL]
     out.put(steps)
 
 
@@ -72,36 +84,35 @@ def es_steps_per_s(env_id: str, workers: int, seconds: float, population: int) -
             / (float(last["time_s"]) - float(first["time_s"])))
 
 
+def sandwich(env_id: str, workers: int, seconds: float, population: int, rounds: int) -> dict:
+    """C E C E … C: each es run against the mean of the ceiling runs just before and after."""
+    ceil_all = [ceiling(env_id, workers, seconds)]
+    es_all, ratios = [], []
+    for _ in range(rounds):
+        es_all.append(es_steps_per_s(env_id, workers, seconds, population))
+        ceil_all.append(ceiling(env_id, workers, seconds))
+        ratios.append(es_all[-1] / statistics.mean(ceil_all[-2:]))
+    return {"env": env_id, "W": workers,
+            "ceiling steps/s": f"{statistics.median(ceil_all):,.0f}",
+            "es steps/s": f"{statistics.median(es_all):,.0f}",
+            "es/ceiling": f"{statistics.median(ratios):.3f}",
+            "rounds (min-max)": f"{min(ratios):.3f}-{max(ratios):.3f}"}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="es train steps/s against a raw gymnasium ceiling")
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--population", type=int, default=40)
+    ap.add_argument("--envs", nargs="+", default=list(ENVS))
     ap.add_argument("--smoke", action="store_true", help="tiny sizes; records nothing")
     args = ap.parse_args()
     if args.smoke:
         args.seconds, args.rounds, args.population = 1.0, 1, 4
-    rows, at_two = [], []
-    for env_id in ENVS:
-        for workers in (1, 2):
-            ratios, ceil_all, es_all = [], [], []
-            for r in range(args.rounds):
-                order = (0, 1) if r % 2 == 0 else (1, 0)
-                got = {}
-                for which in order:
-                    got[which] = (ceiling(env_id, workers, args.seconds) if which == 0 else
-                                  es_steps_per_s(env_id, workers, args.seconds, args.population))
-                ceil_all.append(got[0])
-                es_all.append(got[1])
-                ratios.append(got[1] / got[0])
-            ratio = statistics.median(ratios)
-            if workers == 2:
-                at_two.append(ratio)
-            rows.append({"env": env_id, "W": workers,
-                         "ceiling steps/s": f"{statistics.median(ceil_all):,.0f}",
-                         "es steps/s": f"{statistics.median(es_all):,.0f}",
-                         "es/ceiling": f"{ratio:.3f}"})
+    rows = [sandwich(env_id, workers, args.seconds, args.population, args.rounds)
+            for env_id in args.envs for workers in (1, 2)]
     print_table(rows)
+    at_two = [float(r["es/ceiling"]) for r in rows if r["W"] == 2]
     save("throughput", " ".join(["python benchmarks/throughput.py", *sys.argv[1:]]), rows,
          "es/ceiling at W=2 (worst env, median of rounds)", min(at_two), args.smoke)
 
