@@ -49,19 +49,19 @@ def rollout(
     noise_rng = np.random.default_rng(seed) if action_noise_std > 0 else None
     if collect_obs:  # sums over the observations the policy acted on: count == length
         obs_sum, obs_sumsq = np.zeros(np.shape(obs)), np.zeros(np.shape(obs))
-    ret, t, limit = 0.0, 0, max_steps if max_steps is not None else np.inf
+    ret, t, limit = 0.0, 0, max_steps if max_steps is not None else math.inf
     dot = np.dot if np.ndim(obs) == 1 else _flat_dot  # NaN/inf anywhere makes obs·obs non-finite
-    isfinite = math.isfinite
+    isfinite, act, step = math.isfinite, policy.act, env.step
     while t < limit:
         if collect_obs:
             obs_sum += obs
             obs_sumsq += np.square(obs)
-        action = policy.act(obs)
+        action = act(obs)
         if noise_rng is not None:  # continuous heads only (the spec enforces it)
             action = np.clip(action + action_noise_std * noise_rng.standard_normal(action.shape),
                              policy.head.low_a, policy.head.high_a)
-        obs, reward, terminated, truncated, _ = env.step(action)
-        ret += float(reward)
+        obs, reward, terminated, truncated, _ = step(action)
+        ret += reward
         t += 1
         if terminated or truncated:
             break
@@ -69,5 +69,5 @@ def rollout(
             ret = math.nan  # the rollout is dropped by the strategy, never fed to the policy
             break
     if not collect_obs:
-        return Episode(ret, t)
-    return Episode(ret, t, obs_sum, obs_sumsq)
+        return Episode(float(ret), t)
+    return Episode(float(ret), t, obs_sum, obs_sumsq)
