@@ -108,3 +108,11 @@ def test_inverted_pendulum_learns_within_a_step_budget(tmp_path, reporter):
     )
     summary = start_run(spec, tmp_path, reporter)
     assert summary.counters.best_eval >= 950, [r["eval_return_mean"] for r in reporter.rows]
+
+
+def test_pipeline_depth_drops_to_one_for_the_last_tasks():
+    from escli.backends.base import PIPELINE, pipeline_depth
+
+    assert PIPELINE == 2
+    assert pipeline_depth(10, 2) == 2 and pipeline_depth(3, 2) == 2
+    assert pipeline_depth(2, 2) == 1 and pipeline_depth(1, 2) == 1 and pipeline_depth(0, 4) == 1

@@ -114,6 +114,16 @@ class RolloutWorker:
         self.env.close()
 
 
+PIPELINE = 2
+
+
+def pipeline_depth(todo_left: int, workers: int) -> int:
+    """How many tasks a worker may hold: `PIPELINE`, so that it never waits for the master
+    between episodes; but one once no more tasks are left than workers, so that the last tasks
+    go to whichever worker is free instead of queueing behind a busy one."""
+    return PIPELINE if todo_left > workers else 1
+
+
 def requeue_lost(lost: list[tuple[int, tuple]], todo, failures: list[int], retries: int,
                  who: str, why: str) -> None:
     """Put a lost worker's (index, task) pairs back at the front of `todo`, counting each

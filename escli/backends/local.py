@@ -1,12 +1,11 @@
 """Multiprocessing backend: one process per core, each with its own environment.
 
-The noise table and the parameter block (θ, obs mean, obs std) live in shared memory, created
-by the master; workers map them. Per task only a tuple of indices and seeds goes out and a few
-scalars come back, over one pipe per worker. Each worker holds at most `PIPELINE` tasks, so it
-never waits for the master between episodes, while no task sits queued behind a long episode
-on a busy worker. Because the master knows which tasks each worker holds, a worker that dies
-is replaced and its tasks are run again; their results are the same, since a task is a pure
-function of its seeds.
+The noise table and the parameter block (θ, obs mean, obs std) live in shared memory, created by
+the master; workers map them. Per task only a tuple of indices and seeds goes out and a few
+scalars come back, over one pipe per worker. Each worker holds at most `PIPELINE` tasks
+(`pipeline_depth`), so it never waits for the master between episodes. Because the master knows
+which tasks each worker holds, a worker that dies is replaced and its tasks are run again; their
+results are the same, since a task is a pure function of its seeds.
 """
 
 from __future__ import annotations
@@ -20,11 +19,17 @@ import traceback
 from collections import deque
 from multiprocessing.connection import wait
 
-from escli.backends.base import Backend, ParamBlock, RolloutConfig, RolloutWorker, requeue_lost
+from escli.backends.base import (
+    Backend,
+    ParamBlock,
+    RolloutConfig,
+    RolloutWorker,
+    pipeline_depth,
+    requeue_lost,
+)
 from escli.errors import WorkerError
 from escli.noise import NoiseTable
 
-PIPELINE = 2
 _ONE_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
@@ -152,8 +157,9 @@ class LocalBackend(Backend):
         return [p for p in self._procs if p.held and now - p.since > self.task_timeout]
 
     def _hand_out(self, todo: deque) -> None:
+        depth = pipeline_depth(len(todo), len(self._procs))
         for proc in self._procs:
-            while todo and len(proc.held) < PIPELINE:
+            while todo and len(proc.held) < depth:
                 if not proc.held:
                     proc.since = time.monotonic()
                 item = todo.popleft()

@@ -6,9 +6,9 @@ tuple of indices and seeds, a result is a few scalars. The noise table is built 
 every actor maps the node's cache file (`NoiseTable.cached`, created under a file lock by the
 first actor there), so a 100-node cluster never ships the table.
 
-Each actor holds at most `PIPELINE` tasks, so a slow episode never holds back others. An actor
-that dies (its process killed, its node gone) is replaced, on whatever node has room, and its
-tasks run again; a task is a pure function of its seeds, so θ does not change.
+Each actor holds at most `PIPELINE` tasks (`pipeline_depth`), so a slow episode never holds back
+others. An actor that dies (its process killed, its node gone) is replaced, on whatever node has
+room, and its tasks run again; a task is a pure function of its seeds, so θ does not change.
 """
 
 from __future__ import annotations
@@ -17,10 +17,16 @@ import os
 import time
 from collections import deque
 
-from escli.backends.base import Backend, ParamBlock, RolloutConfig, RolloutWorker, requeue_lost
+from escli.backends.base import (
+    Backend,
+    ParamBlock,
+    RolloutConfig,
+    RolloutWorker,
+    pipeline_depth,
+    requeue_lost,
+)
 from escli.errors import UsageError, WorkerError
 
-PIPELINE = 2
 _ONE_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
@@ -122,8 +128,9 @@ class RayBackend(Backend):
         return results
 
     def _hand_out(self, todo, held, since) -> None:
+        depth = pipeline_depth(len(todo), len(held))
         for slot, q in held.items():
-            while todo and len(q) < PIPELINE:
+            while todo and len(q) < depth:
                 if not q:
                     since[slot] = time.monotonic()
                 index, task = todo.popleft()
