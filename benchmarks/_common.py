@@ -44,9 +44,11 @@ class _Quiet:
     def finish(self, summary): ...
 
 
-def es_run_rows(env_id: str, workers: int, seconds: float, population: int) -> list[dict]:
-    """progress.csv rows of an `es train` run of `seconds` wall time (no evaluation, no
-    periodic checkpoints), made in-process with the 64-64 MLP."""
+def es_run_rows(env_id: str, workers: int, seconds: float, population: int,
+                iterations: int = 0) -> list[dict]:
+    """progress.csv rows of an `es train` run of `seconds` wall time, or of `iterations`
+    iterations if given (no evaluation, no periodic checkpoints), made in-process with the
+    64-64 MLP and seed 0: runs of the same iterations do the same episodes, whatever W."""
     import csv
     import tempfile
 
@@ -54,13 +56,24 @@ def es_run_rows(env_id: str, workers: int, seconds: float, population: int) -> l
     from escli.train import run_dir_for, start_run
 
     spec = validate({"name": "bench", "env": {"id": env_id}, "es": {"population": population},
-                     "budget": {"timesteps": 0, "wall_seconds": seconds},
+                     "budget": {"timesteps": 0, "iterations": iterations,
+                                "wall_seconds": 0.0 if iterations else seconds},
                      "workers": {"count": workers}, "eval": {"every": 0},
                      "checkpoint": {"every": 10**9}}, "benchmark")
     with tempfile.TemporaryDirectory() as out:
         start_run(spec, Path(out), _Quiet())
         with open(run_dir_for(spec, Path(out)) / "progress.csv") as f:
             return list(csv.DictReader(f))
+
+
+def steady_rate(rows: list[dict]) -> float:
+    """Timesteps per second from the end of the first iteration (start-up excluded) to the end
+    of the last; a run of one iteration can only give its overall rate."""
+    first, last = rows[0], rows[-1]
+    if len(rows) < 2:
+        return int(last["timesteps"]) / float(last["time_s"])
+    return ((int(last["timesteps"]) - int(first["timesteps"]))
+            / (float(last["time_s"]) - float(first["time_s"])))
 
 
 def save(name: str, command: str, rows: list[dict], ratio_label: str, ratio: float,

@@ -1,12 +1,15 @@
 """Scaling: es steps/s with 1 and 2 workers (speed-up), and the share of each iteration spent
 outside rollouts (master update, communication, waiting for the last episode). The raw
 gymnasium ceiling's own speed-up from 1 to 2 processes is measured beside it: what the
-machine's two cores give at best.
+machine's two cores give at best, so "es / ceiling speed-up" is the part es controls.
 
 The share comes from the run's own `worker_busy` column (worker seconds inside tasks over
-workers × iteration seconds), weighted by iteration time. The machine's speed drifts, so each
-round runs es W=1, es W=2, ceiling W=1, ceiling W=2 back to back (reversed every other round)
-and the figures are medians over rounds.
+workers × iteration seconds), weighted by iteration time. es at W = 2 runs exactly the
+iterations es at W = 1 ran in `--seconds` (the same seed gives the same θ and episodes whatever
+W), so the speed-up compares the same work, not policies that learned for different numbers
+of iterations. The machine's speed drifts (a shared VM), so each round runs C1 E1 C1 C2 E2 C2
+(C: ceiling, E: es): "es / ceiling speed-up" divides each es figure by the mean of its two
+neighbouring ceiling runs first. Figures are medians over rounds.
 
     python benchmarks/scaling.py [--seconds 15] [--rounds 3] [--envs ...] [--smoke]
 """
@@ -19,35 +22,49 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import es_run_rows, print_table, save  # noqa: E402
+from _common import es_run_rows, print_table, save, steady_rate  # noqa: E402
 from throughput import ceiling  # noqa: E402
 
 
-def run(env_id: str, workers: int, seconds: float, population: int) -> tuple[float, float]:
-    """(steps/s, share of wall time outside rollouts), first iteration excluded."""
-    rows = es_run_rows(env_id, workers, seconds, population)
-    rows = rows[1:] if len(rows) > 1 else rows
-    prev = None
+def outside_share(rows: list[dict]) -> float:
+    """Share of wall time outside rollouts over the iterations after the first."""
+    prev = float(rows[0]["time_s"]) if len(rows) > 1 else 0.0
     busy = wall = 0.0
-    for r in rows:
-        t = float(r["time_s"])
-        dt = t - prev if prev is not None else int(r["timesteps"]) / float(r["steps_per_s"])
-        prev = t
+    for r in rows[1:] if len(rows) > 1 else rows:
+        dt, prev = float(r["time_s"]) - prev, float(r["time_s"])
         busy += float(r["worker_busy"]) * dt
         wall += dt
-    steps = int(rows[-1]["timesteps"]) - int(rows[0]["timesteps"])
-    span = float(rows[-1]["time_s"]) - float(rows[0]["time_s"])
-    return (steps / span if span > 0 else float("nan")), 1.0 - busy / wall
+    return 1.0 - busy / wall
 
 
-def one_round(env_id: str, seconds: float, population: int, reverse: bool) -> dict:
-    """es and ceiling steps/s at W = 1 and 2, and es's outside-rollout shares."""
-    jobs = [("es", 1), ("es", 2), ("ceiling", 1), ("ceiling", 2)]
-    got = {}
-    for kind, w in reversed(jobs) if reverse else jobs:
-        got[kind, w] = (run(env_id, w, seconds, population) if kind == "es"
-                        else (ceiling(env_id, w, seconds), float("nan")))
+def one_round(env_id: str, seconds: float, population: int) -> dict:
+    """C1 E1 C1 C2 E2 C2 (C: ceiling, E: es, at W = 1 or 2). E1 runs `seconds`; E2 runs the
+    same iterations, so both do the same episodes (θ does not depend on W) and their steps/s
+    compare like for like."""
+    got, iterations = {}, 0
+    for w in (1, 2):
+        c_before = ceiling(env_id, w, seconds)
+        rows = es_run_rows(env_id, w, seconds, population, iterations)
+        c_after = ceiling(env_id, w, seconds)
+        iterations = len(rows)
+        got[w] = {"es": steady_rate(rows), "ceiling": (c_before + c_after) / 2,
+                  "outside": outside_share(rows), "timesteps": int(rows[-1]["timesteps"])}
+        got[w]["relative"] = got[w]["es"] / got[w]["ceiling"]
+    assert got[1]["timesteps"] == got[2]["timesteps"], "W=1 and W=2 did different work"
     return got
+
+
+def summarise(env_id: str, rounds: list[dict]) -> list[dict]:
+    """Two table rows (W = 1, 2) of medians over rounds."""
+    def med(f) -> float:
+        return statistics.median(f(g) for g in rounds)
+
+    up = {"speed-up": med(lambda g: g[2]["es"] / g[1]["es"]),
+          "ceiling speed-up": med(lambda g: g[2]["ceiling"] / g[1]["ceiling"]),
+          "es / ceiling speed-up": med(lambda g: g[2]["relative"] / g[1]["relative"])}
+    return [{"env": env_id, "W": w, "steps/s": f"{med(lambda g, w=w: g[w]['es']):,.0f}",
+             "outside rollouts": f"{100 * med(lambda g, w=w: g[w]['outside']):.2f}%",
+             **{k: f"{v if w == 2 else 1.0:.2f}" for k, v in up.items()}} for w in (1, 2)]
 
 
 def main() -> None:
@@ -62,18 +79,10 @@ def main() -> None:
         args.seconds, args.rounds, args.population = 2.0, 1, 4
     rows, speedups = [], []
     for env_id in args.envs:
-        rounds = [one_round(env_id, args.seconds, args.population, r % 2 == 1)
-                  for r in range(args.rounds)]
-        med = {k: statistics.median(g[k][0] for g in rounds) for k in rounds[0]}
-        es_up = statistics.median(g["es", 2][0] / g["es", 1][0] for g in rounds)
-        ceil_up = statistics.median(g["ceiling", 2][0] / g["ceiling", 1][0] for g in rounds)
-        speedups.append(es_up)
-        for w in (1, 2):
-            outside = statistics.median(g["es", w][1] for g in rounds)
-            rows.append({"env": env_id, "W": w, "steps/s": f"{med['es', w]:,.0f}",
-                         "outside rollouts": f"{100 * outside:.2f}%",
-                         "speed-up": f"{es_up if w == 2 else 1.0:.2f}",
-                         "ceiling speed-up (same rounds)": f"{ceil_up if w == 2 else 1.0:.2f}"})
+        env_rows = summarise(env_id, [one_round(env_id, args.seconds, args.population)
+                                      for _ in range(args.rounds)])
+        speedups.append(float(env_rows[1]["speed-up"]))
+        rows += env_rows
     print_table(rows)
     save("scaling", " ".join(["python benchmarks/scaling.py", *sys.argv[1:]]), rows,
          "speed-up W=2 / W=1 (worst env, median of rounds)", min(speedups), args.smoke)

@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import es_run_rows, print_table, save  # noqa: E402
+from _common import es_run_rows, print_table, save, steady_rate  # noqa: E402
 
 ENVS = ("Hopper-v5", "HalfCheetah-v5")
 SIGMA, POOL = 0.02, 64  # the jobs' σ; perturbed weight sets a ceiling process cycles through
@@ -75,28 +75,30 @@ def ceiling(env_id: str, workers: int, seconds: float) -> float:
     return total / seconds
 
 
-def es_steps_per_s(env_id: str, workers: int, seconds: float, population: int) -> float:
-    rows = es_run_rows(env_id, workers, seconds, population)
-    if len(rows) < 2:
-        return int(rows[-1]["timesteps"]) / float(rows[-1]["time_s"])
-    first, last = rows[0], rows[-1]
-    return ((int(last["timesteps"]) - int(first["timesteps"]))
-            / (float(last["time_s"]) - float(first["time_s"])))
-
-
-def sandwich(env_id: str, workers: int, seconds: float, population: int, rounds: int) -> dict:
-    """C E C E … C: each es run against the mean of the ceiling runs just before and after."""
-    ceil_all = [ceiling(env_id, workers, seconds)]
-    es_all, ratios = [], []
+def sandwich(env_id: str, workers: int, seconds: float, population: int,
+             rounds: int) -> tuple[list[float], list[list[dict]]]:
+    """C E C E … C: ceiling steps/s (rounds + 1 runs) and the es runs' progress rows between
+    them; es run r is compared with the mean of ceiling runs r and r + 1."""
+    ceilings, runs = [ceiling(env_id, workers, seconds)], []
     for _ in range(rounds):
-        es_all.append(es_steps_per_s(env_id, workers, seconds, population))
-        ceil_all.append(ceiling(env_id, workers, seconds))
-        ratios.append(es_all[-1] / statistics.mean(ceil_all[-2:]))
+        runs.append(es_run_rows(env_id, workers, seconds, population))
+        ceilings.append(ceiling(env_id, workers, seconds))
+    return ceilings, runs
+
+
+def ratios(ceilings: list[float], runs: list[list[dict]]) -> list[float]:
+    """es steps/s over the mean of its two neighbouring ceiling runs, per round."""
+    return [steady_rate(rows) / statistics.mean(ceilings[r : r + 2]) for r, rows in enumerate(runs)]
+
+
+def row(env_id: str, workers: int, seconds: float, population: int, rounds: int) -> dict:
+    ceilings, runs = sandwich(env_id, workers, seconds, population, rounds)
+    got = ratios(ceilings, runs)
     return {"env": env_id, "W": workers,
-            "ceiling steps/s": f"{statistics.median(ceil_all):,.0f}",
-            "es steps/s": f"{statistics.median(es_all):,.0f}",
-            "es/ceiling": f"{statistics.median(ratios):.3f}",
-            "rounds (min-max)": f"{min(ratios):.3f}-{max(ratios):.3f}"}
+            "ceiling steps/s": f"{statistics.median(ceilings):,.0f}",
+            "es steps/s": f"{statistics.median(steady_rate(r) for r in runs):,.0f}",
+            "es/ceiling": f"{statistics.median(got):.3f}",
+            "rounds (min-max)": f"{min(got):.3f}-{max(got):.3f}"}
 
 
 def main() -> None:
@@ -109,7 +111,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.smoke:
         args.seconds, args.rounds, args.population = 1.0, 1, 4
-    rows = [sandwich(env_id, workers, args.seconds, args.population, args.rounds)
+    rows = [row(env_id, workers, args.seconds, args.population, args.rounds)
             for env_id in args.envs for workers in (1, 2)]
     print_table(rows)
     at_two = [float(r["es/ceiling"]) for r in rows if r["W"] == 2]
