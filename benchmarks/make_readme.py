@@ -44,7 +44,8 @@ def main() -> None:
             continue
         rec = json.loads(path.read_text())
         m = rec["machine"]
-        doc = (HERE / f"{name}.py").read_text().split('"""')[1].strip().split("\n\n")[0]
+        paras = (HERE / f"{name}.py").read_text().split('"""')[1].strip().split("\n\n")
+        doc = "\n\n".join(p for p in paras if not p.strip().startswith("python "))  # no usage
         lines += [f"## {name}", "", doc, "",
                   f"`{rec['command']}` on {m['date']}: {m['cores']} cores, {m['cpu']}, "
                   f"Python {m['python']}.", ""]

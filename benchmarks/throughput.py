@@ -4,10 +4,10 @@ The ceiling is W independent processes, each a plain loop of `gymnasium.make(id)
 numpy 64-64 tanh MLP of random weights, resets included. The weights are drawn as ES draws its
 first population, normc θ0 plus σ = 0.02 Gaussian noise, a new draw per episode (from a pool
 made before the clock starts): MuJoCo's cost per step depends on the actions, and a fixed θ0
-alone acts almost not at all (output column norm 0.01). On HalfCheetah-v5, θ0 ± σε episodes
-cost 3.6 % more per step than θ0 ones in the same loop, so a θ0-only ceiling would charge
-physics to es as overhead. `es train` runs the same env
-with W workers and 40 pairs for the same wall time; its steps/s come from its own counters
+alone acts almost not at all (output column norm 0.01). The second table measures that
+effect: the same loop, in one process, alternating θ0 and θ0 ± σε episodes; a θ0-only
+ceiling would charge the difference to es as overhead. `es train` runs the same env with W
+workers and 40 pairs for the same wall time; its steps/s come from its own counters
 (progress.csv, first iteration excluded). The machine's speed drifts (a shared VM: ±10 % within
 a minute), so each `es` run is sandwiched between two ceiling runs, C E C E … C, and its ratio
 is taken against the mean of its two neighbours; the reported ratio is the median of rounds.
@@ -62,6 +62,38 @@ def _ceiling_loop(env_id: str, seconds: float, seed: int, out) -> None:
     out.put(steps)
 
 
+def physics_row(env_id: str, episodes: int) -> dict:
+    """Per-step cost of the plain loop with θ0 weights against θ0 ± σε weights, alternating
+    episodes in one process (same seeds, same code: only the actions differ)."""
+    import gymnasium as gym
+    import numpy as np
+
+    from escli.policies import normc
+
+    env = gym.make(env_id)
+    rng = np.random.default_rng(0)
+    o, a = env.observation_space.shape[0], env.action_space.shape[0]
+    theta0 = [normc(rng, (o, 64), 1.0), np.zeros(64), normc(rng, (64, 64), 1.0), np.zeros(64),
+              normc(rng, (64, a), 0.01), np.zeros(a)]
+    cost = {"θ0": [0, 0.0], "θ0 ± σε": [0, 0.0]}
+    for k in range(episodes):
+        perturbed = [p + SIGMA * rng.standard_normal(p.shape) for p in theta0]
+        for name, ws in (("θ0", theta0), ("θ0 ± σε", perturbed)):
+            w1, b1, w2, b2, w3, b3 = (p.astype(np.float32) for p in ws)
+            obs, _ = env.reset(seed=k)
+            t0, done, n = time.perf_counter(), False, 0
+            while not done:
+                act = np.tanh(np.tanh(np.asarray(obs, np.float32) @ w1 + b1) @ w2 + b2) @ w3 + b3
+                obs, _, terminated, truncated, _ = env.step(act)
+                done, n = terminated or truncated, n + 1
+            cost[name][0] += n
+            cost[name][1] += time.perf_counter() - t0
+    us = {name: 1e6 * s / n for name, (n, s) in cost.items()}
+    return {"env": env_id, "episodes each": episodes, "µs/step, θ0": f"{us['θ0']:.1f}",
+            "µs/step, θ0 ± σε": f"{us['θ0 ± σε']:.1f}",
+            "θ0 ± σε / θ0": f"{us['θ0 ± σε'] / us['θ0']:.3f}"}
+
+
 def ceiling(env_id: str, workers: int, seconds: float) -> float:
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
@@ -113,8 +145,10 @@ def main() -> None:
         args.seconds, args.rounds, args.population = 1.0, 1, 4
     rows = [row(env_id, workers, args.seconds, args.population, args.rounds)
             for env_id in args.envs for workers in (1, 2)]
-    print_table(rows)
     at_two = [float(r["es/ceiling"]) for r in rows if r["W"] == 2]
+    rows += [physics_row(env_id, 2 if args.smoke else 30) for env_id in args.envs]
+    print_table([r for r in rows if "W" in r])
+    print_table([r for r in rows if "W" not in r])
     save("throughput", " ".join(["python benchmarks/throughput.py", *sys.argv[1:]]), rows,
          "es/ceiling at W=2 (worst env, median of rounds)", min(at_two), args.smoke)
 
