@@ -8,8 +8,8 @@ alone acts almost not at all (output column norm 0.01). The second table measure
 effect: the same loop, in one process, alternating θ0 and θ0 ± σε episodes; a θ0-only
 ceiling would charge the difference to es as overhead. `es train` runs the same env with W
 workers and 40 pairs for the same wall time; its steps/s come from its own counters
-(progress.csv, first iteration excluded). The machine's speed drifts (a shared VM: ±10 % within
-a minute), so each `es` run is sandwiched between two ceiling runs, C E C E … C, and its ratio
+(progress.csv, first iteration excluded). The machine's speed drifts (a shared VM: by 10 to 25 %
+within minutes), so each `es` run is sandwiched between two ceiling runs, C E C E … C, and its ratio
 is taken against the mean of its two neighbours; the reported ratio is the median of rounds.
 The es policies also learn during the run, which the ceiling's do not; that difference stays.
 
