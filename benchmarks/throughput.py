@@ -37,13 +37,11 @@ def _ceiling_loop(env_id: str, seconds: float, seed: int, out) -> None:
     import gymnasium as gym
     import numpy as np
 
-    from escli.policies import normc
 
     env = gym.make(env_id)
     rng = np.random.default_rng(seed)
     o, a = env.observation_space.shape[0], env.action_space.shape[0]
-    theta0 = [normc(rng, (o, 64), 1.0), np.zeros(64), normc(rng, (64, 64), 1.0), np.zeros(64),
-              normc(rng, (64, a), 0.01), np.zeros(a)]
+    theta0 = _theta0(rng, o, a)
     pool = [[(p + SIGMA * rng.standard_normal(p.shape)).astype(np.float32) for p in theta0]
             for _ in range(POOL)]
     obs, _ = env.reset(seed=seed)
@@ -62,19 +60,27 @@ def _ceiling_loop(env_id: str, seconds: float, seed: int, out) -> None:
     out.put(steps)
 
 
+def _theta0(rng, obs_dim: int, act_dim: int) -> list:
+    """normc-initialised 64-64 MLP parameters (w1, b1, w2, b2, w3, b3), as ES starts."""
+    import numpy as np
+
+    from escli.policies import normc
+
+    return [normc(rng, (obs_dim, 64), 1.0), np.zeros(64), normc(rng, (64, 64), 1.0),
+            np.zeros(64), normc(rng, (64, act_dim), 0.01), np.zeros(act_dim)]
+
+
 def physics_row(env_id: str, episodes: int) -> dict:
     """Per-step cost of the plain loop with θ0 weights against θ0 ± σε weights, alternating
     episodes in one process (same seeds, same code: only the actions differ)."""
     import gymnasium as gym
     import numpy as np
 
-    from escli.policies import normc
 
     env = gym.make(env_id)
     rng = np.random.default_rng(0)
     o, a = env.observation_space.shape[0], env.action_space.shape[0]
-    theta0 = [normc(rng, (o, 64), 1.0), np.zeros(64), normc(rng, (64, 64), 1.0), np.zeros(64),
-              normc(rng, (64, a), 0.01), np.zeros(a)]
+    theta0 = _theta0(rng, o, a)
     cost = {"θ0": [0, 0.0], "θ0 ± σε": [0, 0.0]}
     for k in range(episodes):
         perturbed = [p + SIGMA * rng.standard_normal(p.shape) for p in theta0]

@@ -130,7 +130,7 @@ class MLPPolicy:
         self._theta_w = mats[0]
         mats[0] = self._first_w
         # (matrix, where its activation goes, the next layer's input) for each hidden layer
-        self._hidden = [(w, x[:-1], x) for w, x in zip(mats, self._inputs[1:], strict=False)]
+        self._hidden = [(w, x[:-1], x) for w, x in zip(mats[:-1], self._inputs[1:], strict=True)]
         self._out_w = mats[-1]
         self.begin_episode()
 
@@ -150,9 +150,9 @@ class MLPPolicy:
 
     def act(self, obs):
         """The action for one raw observation (the hot path: see the class docstring)."""
-        x, dot, f = self._obs_view, np.dot, self._act
-        np.minimum(np.maximum(obs, self._low_o, out=x), self._high_o, out=x)
-        x = self._inputs[0]
+        dot, f, clipped = np.dot, self._act, self._obs_view
+        np.minimum(np.maximum(obs, self._low_o, out=clipped), self._high_o, out=clipped)
+        x = self._inputs[0]  # `clipped` followed by the constant 1
         for w, out, nxt in self._hidden:
             f(dot(x, w), out)
             x = nxt

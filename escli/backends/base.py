@@ -115,6 +115,8 @@ class RolloutWorker:
 
 
 PIPELINE = 2
+# Worker processes run one episode at a time on one core: BLAS threads would only contend.
+ONE_BLAS_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
 def pipeline_depth(todo_left: int, workers: int) -> int:

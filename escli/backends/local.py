@@ -20,6 +20,7 @@ from collections import deque
 from multiprocessing.connection import wait
 
 from escli.backends.base import (
+    ONE_BLAS_THREAD,
     Backend,
     ParamBlock,
     RolloutConfig,
@@ -29,8 +30,6 @@ from escli.backends.base import (
 )
 from escli.errors import WorkerError
 from escli.noise import NoiseTable
-
-_ONE_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
 def _worker_main(cfg: RolloutConfig, noise_handle, params_name: str, dims, conn) -> None:
@@ -63,8 +62,8 @@ def _worker_main(cfg: RolloutConfig, noise_handle, params_name: str, dims, conn)
 @contextlib.contextmanager
 def _one_blas_thread():
     """Spawned children inherit the environment: make their BLAS single-threaded."""
-    saved = {k: os.environ.get(k) for k in _ONE_THREAD}
-    os.environ.update(_ONE_THREAD)
+    saved = {k: os.environ.get(k) for k in ONE_BLAS_THREAD}
+    os.environ.update(ONE_BLAS_THREAD)
     try:
         yield
     finally:

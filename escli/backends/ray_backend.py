@@ -18,6 +18,7 @@ import time
 from collections import deque
 
 from escli.backends.base import (
+    ONE_BLAS_THREAD,
     Backend,
     ParamBlock,
     RolloutConfig,
@@ -26,8 +27,6 @@ from escli.backends.base import (
     requeue_lost,
 )
 from escli.errors import UsageError, WorkerError
-
-_ONE_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
 def _import_ray():
@@ -45,7 +44,7 @@ def connect(address: str | None, dashboard: bool, cpus: int | None):
     ray = _import_ray()
     if ray.is_initialized():
         return False
-    env = {"env_vars": _ONE_THREAD}
+    env = {"env_vars": ONE_BLAS_THREAD}
     if address:
         ray.init(address=address, runtime_env=env, include_dashboard=dashboard,
                  log_to_driver=False)
