@@ -9,6 +9,9 @@ Conventions, stated once:
   statistics) from `default_rng([seed, i, STREAM_PAIRS])`; the evaluation of the θ after
   i updates uses `default_rng([seed, i, STREAM_EVAL])`. Randomness is thus a pure function
   of the run's seed and the update count, whatever the workers, task order or interruptions.
+  A rollout's action noise comes from `default_rng([reset_seed, STREAM_ACTION_NOISE])`, a
+  stream of its own: `default_rng(reset_seed)` is the environment's own stream after
+  `reset(seed=reset_seed)`, and the two must not be the same numbers.
   `progress.csv` row i is the state after i updates (so its pairs used stream [seed, i-1]).
 - The gradient estimate is  ĝ = Σ_i (F(θ+σε_i) − F(θ−σε_i)) ε_i / (2n),  with F the shaped
   fitness (no 1/σ: the reference code omits it and Adam is invariant to the scale).
@@ -28,7 +31,7 @@ from escli.obstat import ObStat
 from escli.optim import OptState, adam, sgd
 from escli.spec import ESSpec
 
-STREAM_PAIRS, STREAM_EVAL = 0, 1
+STREAM_PAIRS, STREAM_EVAL, STREAM_ACTION_NOISE = 0, 1, 4  # 2 and 3: train.py (θ0, VBN batch)
 
 
 @dataclass(frozen=True)
@@ -53,9 +56,9 @@ class Ask:
 
     iteration: int
     noise_idx_n: np.ndarray  # int64 start of ε_i in the noise table
-    env_seed_n: np.ndarray  # int64 reset seed, shared by both members of a pair
-    obs_flag_n: np.ndarray  # bool: the +ε rollout records observation statistics
-    max_steps: int | None
+    env_seed_n2: np.ndarray  # int64 reset seeds of (+ε, −ε); equal columns if pair_seeds = shared
+    obs_flag_n2: np.ndarray  # bool: this rollout records observation statistics
+    max_steps: int | None  # the training cap for every rollout; None = the env's own limit
 
 
 @dataclass(frozen=True)
@@ -83,16 +86,35 @@ def iteration_rng(seed: int, iteration: int, stream: int) -> np.random.Generator
 
 
 def ask(state: ESState, es: ESSpec, seed: int, noise: NoiseTable) -> Ask:
-    """Draw iteration `state.iteration`'s pairs."""
+    """Draw iteration `state.iteration`'s pairs.
+
+    Draw order from the iteration's stream: noise indices (n), reset seeds (n × 2, or n shared
+    by both members), observation-statistics flags (n × 2, each rollout on its own with
+    probability `obs_norm_prob`, as the reference's `calc_obstat_prob`), then, if fewer than
+    `obs_norm_min` were flagged, which further rollouts to flag.
+    """
     rng = iteration_rng(seed, state.iteration, STREAM_PAIRS)
     n = es.population
-    return Ask(
-        iteration=state.iteration,
-        noise_idx_n=noise.sample_index(rng, state.theta_d.size, n),
-        env_seed_n=rng.integers(0, 2**31 - 1, size=n, dtype=np.int64),
-        obs_flag_n=rng.random(n) < es.obs_norm_prob,
-        max_steps=es.episode_cap if isinstance(es.episode_cap, int) else state.episode_cap,
-    )
+    noise_idx_n = noise.sample_index(rng, state.theta_d.size, n)
+    if es.pair_seeds == "shared":
+        env_seed_n2 = np.repeat(rng.integers(0, 2**31 - 1, size=(n, 1), dtype=np.int64), 2, axis=1)
+    else:
+        env_seed_n2 = rng.integers(0, 2**31 - 1, size=(n, 2), dtype=np.int64)
+    obs_flag_n2 = rng.random((n, 2)) < es.obs_norm_prob
+    missing = min(es.obs_norm_min, 2 * n) - int(obs_flag_n2.sum())
+    if missing > 0:
+        unflagged = np.flatnonzero(~obs_flag_n2)
+        obs_flag_n2.flat[rng.choice(unflagged, size=missing, replace=False)] = True
+    return Ask(state.iteration, noise_idx_n, env_seed_n2, obs_flag_n2, current_cap(state, es))
+
+
+def current_cap(state: ESState, es: ESSpec) -> int | None:
+    """The training rollouts' step limit for the next iteration (None: the env's own)."""
+    if isinstance(es.episode_cap, int):
+        return es.episode_cap
+    if es.episode_cap == "grow":
+        return es.cap_initial if state.episode_cap is None else state.episode_cap
+    return state.episode_cap  # 'adaptive' (None before the first iteration) or 'env' (None)
 
 
 def eval_seeds(seed: int, iteration: int, episodes: int) -> np.ndarray:
@@ -157,7 +179,7 @@ def tell(
     keep_n = np.isfinite(told.returns_n2).all(axis=1)
     dropped = int((~keep_n).sum())
     obstat = state.obstat.add(told.obs_sum_o, told.obs_sumsq_o, told.obs_count)
-    cap = _next_cap(told.lengths_n2, es, state.episode_cap)
+    cap = _next_cap(told.lengths_n2, es, asked.max_steps)
     if not keep_n.any():
         return _replace(state, obstat, cap, state.theta_d, state.opt), UpdateInfo(0.0, 0.0, dropped)
     fitness_n2 = shape_fitness(told.returns_n2[keep_n], es.fitness_shaping)
@@ -176,10 +198,19 @@ def tell(
 
 
 def _next_cap(lengths_n2: np.ndarray, es: ESSpec, current: int | None) -> int | None:
-    """Adaptive cap: twice the mean episode length of this iteration (paper, section 2.1)."""
-    if es.episode_cap != "adaptive" or lengths_n2.size == 0:
+    """The cap for the next iteration, given this iteration's lengths under cap `current`.
+
+    'adaptive': twice this iteration's mean length (the paper, section 2.1; it can shrink).
+    'grow': the reference code's `adaptive:T0,thr,ratio` rule: multiply by `cap_ratio` when
+    at least a fraction `cap_threshold` of the rollouts ended at the cap; it never shrinks.
+    """
+    if lengths_n2.size == 0:
         return current
-    return max(1, int(2.0 * lengths_n2.mean()))
+    if es.episode_cap == "adaptive":
+        return max(1, int(2.0 * lengths_n2.mean()))
+    if es.episode_cap == "grow" and (lengths_n2 == current).mean() >= es.cap_threshold:
+        return int(es.cap_ratio * current)
+    return current if es.episode_cap == "grow" else None
 
 
 def _replace(state: ESState, obstat: ObStat, cap, theta_d, opt) -> ESState:

@@ -10,7 +10,7 @@ import numpy as np
 
 from escli.checkpoint import Checkpoint, CheckpointStore, atomic_write, load
 from escli.envs import make_rollout_env
-from escli.errors import CheckpointError
+from escli.errors import CheckpointError, UsageError
 from escli.policies import make_policy
 from escli.rollouts import rollout
 from escli.spec import from_toml
@@ -29,10 +29,15 @@ class Evaluation:
     training_timesteps: int
     seed: int
 
-    def as_dict(self) -> dict:
+    def as_dict(self, relative_to: Path | None = None) -> dict:
+        """The JSON record; `checkpoint` relative to `relative_to` (a run directory) if given,
+        so a shipped evaluation.json holds no path of the machine it was made on."""
         r = np.asarray(self.returns)
+        where = Path(self.checkpoint)
+        if relative_to is not None:
+            where = where.resolve().relative_to(Path(relative_to).resolve())
         return {
-            "checkpoint": str(self.checkpoint),
+            "checkpoint": where.as_posix(),
             "iteration": self.iteration,
             "env_id": self.env_id,
             "episodes": len(self.returns),
@@ -55,8 +60,8 @@ def find_checkpoint(path: Path, warn=lambda msg: None) -> Checkpoint:
     if path.is_dir():
         directory = path / "checkpoints" if (path / "checkpoints").is_dir() else path
         return CheckpointStore(directory, keep=1).latest(warn)
-    if not path.exists():
-        raise CheckpointError(f"{path}: no such checkpoint file or run directory")
+    if not path.exists():  # a path the user typed: a usage error (2), as every other one
+        raise UsageError(f"--checkpoint {path}: no such checkpoint file or run directory")
     return load(path)
 
 
@@ -89,7 +94,8 @@ def evaluate(path: Path, episodes: int, seed: int = 0, warn=lambda msg: None) ->
 def save(evaluation: Evaluation, run_dir: Path) -> Path:
     """Write `RUN_DIR/evaluation.json` (read by `es report`), atomically."""
     path = Path(run_dir) / EVALUATION_FILE
-    atomic_write(path, (json.dumps(evaluation.as_dict(), indent=2) + "\n").encode())
+    record = evaluation.as_dict(relative_to=run_dir)
+    atomic_write(path, (json.dumps(record, indent=2) + "\n").encode())
     return path
 
 

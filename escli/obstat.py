@@ -1,8 +1,10 @@
 """Running observation statistics: raw sums so that merging is exact addition.
 
-Kept as (sum, sum of squares, count) with the count starting at 1e-2, as the paper's code did,
-so the first mean is 0 and the first std is the floor. std is floored at 0.1 so that a
-coordinate that barely moves is not blown up into noise.
+Kept as (sum, sum of squares, count) starting at (0, 1e-2, 1e-2), as the reference code's
+`RunningStat(eps=1e-2)`: the first mean is 0 and the first std is 1, so the first iterations
+see raw observations (clipped at ±5) until rollouts have been recorded. std is floored at 0.1
+(the reference's `maximum(var, 1e-2)`) so that a coordinate that barely moves is not blown up
+into noise.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ class ObStat:
 
     @classmethod
     def empty(cls, obs_dim: int) -> ObStat:
-        return cls(np.zeros(obs_dim), np.zeros(obs_dim), INITIAL_COUNT)
+        return cls(np.zeros(obs_dim), np.full(obs_dim, INITIAL_COUNT), INITIAL_COUNT)
 
     def add(self, sum_o: np.ndarray, sumsq_o: np.ndarray, count: float) -> ObStat:
         """The statistics with another batch of raw sums merged in."""

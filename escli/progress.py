@@ -38,7 +38,7 @@ class _Base:
         what = f"resuming at iteration {info.resumed_at}" if info.resumed_at is not None else "new run"
         self.console.print(f"[bold]es train[/] {info.spec.name} · {info.spec.env.id} · "
                            f"{info.num_params} parameters · {info.workers} workers · {what}\n"
-                           f"run directory: {info.run_dir}", highlight=False)
+                           f"run directory: {info.run_dir}", highlight=False, soft_wrap=True)
 
     def _track(self, row: dict[str, Any]) -> None:
         if row.get("eval_return_mean") is not None:
@@ -62,7 +62,7 @@ class _Base:
             f"best evaluation {best}; last evaluation {last}\n"
             f"run directory: {d}\n"
             f"next: es evaluate --checkpoint {d}   ·   es resume {d} --timesteps N"
-            f"   ·   es report", highlight=False)
+            f"   ·   es report", highlight=False, soft_wrap=True)  # commands stay whole
 
     def __enter__(self):
         return self

@@ -38,6 +38,7 @@ class Run:
     timesteps_k: np.ndarray
     eval_k: np.ndarray
     evaluation: dict | None = None
+    pair_seeds: str = "independent"  # es.pair_seeds: like-for-like with the paper only if independent
 
 
 @dataclass
@@ -65,7 +66,8 @@ def load_run(run_dir: Path) -> Run:
         evaluation = json.loads((run_dir / EVALUATION_FILE).read_text(encoding="utf-8"))
     return Run(run_dir, spec.name, spec.env.id, spec.seed,
                np.array([float(r["timesteps"]) for r in evals]),
-               np.array([float(r["eval_return_mean"]) for r in evals]), evaluation)
+               np.array([float(r["eval_return_mean"]) for r in evals]), evaluation,
+               spec.es.pair_seeds)
 
 
 def find_runs(results_dir: Path, warnings: list[str]) -> list[Run]:
@@ -141,7 +143,7 @@ def table1(curves):
         levels = paper.levels_for(env_id)
         if not levels:
             continue
-        ours_ratios = []
+        ours_ratios, seeds_kind = [], "/".join(sorted({r.pair_seeds for r in usable}))
         for lv in levels:
             hit = first_crossing(t_g, mean_g, lv.trpo_score)
             if hit is None:
@@ -152,9 +154,9 @@ def table1(curves):
             ours_ratios.append(ratio)
             detail.append([f"{lv.env} ({name})", f"{lv.progress_pct}%", f"{lv.trpo_score:.2f}",
                            _fmt_steps(lv.trpo_timesteps), _fmt_steps(lv.es_timesteps),
-                           f"{lv.ratio:.2f}", ours, ratio, str(len(usable))])
+                           f"{lv.ratio:.2f}", ours, ratio, str(len(usable)), seeds_kind])
         layout.append([f"{levels[0].env} ({name})", *[f"{lv.ratio:.2f}" for lv in levels],
-                       *ours_ratios])
+                       *ours_ratios, seeds_kind])
     return detail, layout
 
 
@@ -187,9 +189,12 @@ def _paper_cell(value: float | None) -> str:
 
 
 T1_COLUMNS = ["environment (job)", "level", "TRPO score", "TRPO timesteps", "paper ES timesteps",
-              "paper ratio", "our ES timesteps", "our ratio", "seeds"]
+              "paper ratio", "our ES timesteps", "our ratio", "seeds", "pair seeds"]
 T1_LAYOUT = ["environment (job)", "paper 25%", "paper 50%", "paper 75%", "paper 100%",
-             "ours 25%", "ours 50%", "ours 75%", "ours 100%"]
+             "ours 25%", "ours 50%", "ours 75%", "ours 100%", "pair seeds"]
+PAIR_SEEDS_NOTE = ("'pair seeds': es.pair_seeds of the row's runs. The paper's code reset the "
+                   "two members of a pair independently ('independent'); with 'shared' (common "
+                   "random numbers) the ratio is not like-for-like with the paper's.")
 T2_COLUMNS = ["game", "job", "seeds", "our score", "eval episodes", "our training frames",
               "DQN", "A3C FF 1 day", "HyperNEAT", "ES FF 1 hour (paper)", "A2C FF"]
 
@@ -257,9 +262,9 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
     detail, layout = table1(curves)
     tables = [
         Table("Table 1 (detail, as the paper's Table 3): timesteps to reach TRPO's score",
-              T1_COLUMNS, detail, [paper.PAPER_TIMESTEPS_NOTE]),
+              T1_COLUMNS, detail, [paper.PAPER_TIMESTEPS_NOTE, PAIR_SEEDS_NOTE]),
         Table("Table 1: ratio of ES timesteps to TRPO timesteps", T1_LAYOUT, layout,
-              [paper.PAPER_TIMESTEPS_NOTE]),
+              [paper.PAPER_TIMESTEPS_NOTE, PAIR_SEEDS_NOTE]),
         Table("Table 2: Atari final scores", T2_COLUMNS, table2(groups, warnings),
               [f"The paper's ES trained on {paper.PAPER_ATARI_FRAMES:,} frames per game (about "
                "1 hour on 720 CPUs); 'our training frames' is what each run here used. DQN and "

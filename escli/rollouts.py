@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+from escli.es import STREAM_ACTION_NOISE
+
 
 @dataclass(frozen=True)
 class Episode:
@@ -28,6 +30,12 @@ def _flat_dot(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.dot(a.reshape(-1), b.reshape(-1)))
 
 
+def action_noise_rng(seed: int) -> np.random.Generator:
+    """The action-noise stream of the episode reset with `seed`: not `default_rng(seed)`,
+    which is the environment's own stream after `reset(seed=seed)`."""
+    return np.random.default_rng([seed, STREAM_ACTION_NOISE])
+
+
 def rollout(
     env: gym.Env,
     policy,
@@ -41,12 +49,13 @@ def rollout(
 
     A non-finite observation ends the episode with a NaN return, so the pair is dropped
     instead of poisoning θ or the observation statistics.
-    Action noise (continuous actions only) is drawn from a stream seeded by `seed`, so an
-    episode is a pure function of (θ, obs statistics, seed).
+    Action noise (continuous actions only) is drawn from `default_rng([seed,
+    STREAM_ACTION_NOISE])`, a stream of its own (the environment's is `default_rng(seed)`),
+    so an episode is a pure function of (θ, obs statistics, seed).
     """
     policy.begin_episode()
     obs, _ = env.reset(seed=seed)
-    noise_rng = np.random.default_rng(seed) if action_noise_std > 0 else None
+    noise_rng = action_noise_rng(seed) if action_noise_std > 0 else None
     if collect_obs:  # sums over the observations the policy acted on: count == length
         obs_sum, obs_sumsq = np.zeros(np.shape(obs)), np.zeros(np.shape(obs))
     ret, t, limit = 0.0, 0, max_steps if max_steps is not None else math.inf

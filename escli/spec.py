@@ -27,7 +27,8 @@ class _Table(BaseModel):
 class EnvSpec(_Table):
     """`[env]`: which gymnasium environment to build."""
 
-    id: str = Field("Hopper-v5", description="any registered gymnasium id")
+    id: str = Field(description="any registered gymnasium id, e.g. 'Hopper-v5' or 'ALE/Pong-v5' "
+                    "(required)")
     kwargs: dict[str, Any] = Field(default_factory=dict, description="passed to gymnasium.make")
     frame_skip: int = Field(4, ge=1, description="Atari only: agent steps repeat the action")
     noop_max: int = Field(30, ge=0, description="Atari only: up to this many no-ops at reset")
@@ -72,6 +73,9 @@ class PolicySpec(_Table):
         return self.kind == "cnn" and self.vbn
 
 
+CAP_MODES = ("env", "grow", "adaptive")
+
+
 class ESSpec(_Table):
     """`[es]`: the strategy's hyperparameters (defaults: the paper's reference-code MuJoCo settings)."""
 
@@ -82,10 +86,29 @@ class ESSpec(_Table):
     momentum: float = Field(0.9, ge=0.0, lt=1.0)
     l2_coeff: float = Field(0.005, ge=0.0)
     fitness_shaping: Literal["centered_ranks", "none"] = "centered_ranks"
-    obs_norm_prob: float = Field(0.01, ge=0.0, le=1.0)
+    obs_norm_prob: float = Field(0.01, ge=0.0, le=1.0, description="probability that one "
+                                 "rollout (each member of a pair on its own, as in the reference "
+                                 "code's calc_obstat_prob) records observation statistics")
+    obs_norm_min: int = Field(0, ge=0, description="at least this many rollouts per iteration "
+                              "record observation statistics (more are flagged at random when "
+                              "obs_norm_prob gives fewer); 0 = the reference's rule alone")
     episode_cap: str | int = Field(
-        "adaptive", description="'adaptive' (2 × last mean length), 'env' (its own limit) or a "
-        "fixed number of agent steps; applies to training rollouts, never to evaluation")
+        "env", description="training rollouts' step limit: 'env' (the environment's own, as the "
+        "reference's released configs), 'grow' (the reference's adaptive rule: start at "
+        "cap_initial and multiply by cap_ratio when at least cap_threshold of the rollouts hit "
+        "it; never shrinks), 'adaptive' (twice the last iteration's mean length; can shrink) or a "
+        "fixed number of agent steps. Never applies to evaluation")
+    cap_initial: int = Field(1000, ge=1, description="'grow' only: the first cap (the "
+                             "reference's T0)")
+    cap_threshold: float = Field(0.5, gt=0.0, le=1.0, description="'grow' only: the fraction "
+                                 "of an iteration's rollouts that must end at the cap for it to "
+                                 "grow (the reference's thr)")
+    cap_ratio: float = Field(2.0, gt=1.0, description="'grow' only: the factor the cap grows "
+                             "by (the reference's ratio)")
+    pair_seeds: Literal["independent", "shared"] = Field(
+        "independent", description="reset seeds of a pair's two rollouts: 'independent' (each "
+        "its own, as the reference code) or 'shared' (common random numbers: both members "
+        "start from the same state)")
     noise_table_size: int = Field(2**25, ge=1)
     noise_seed: int = Field(123, ge=0)
     noise_cache: bool = Field(True, description="keep the table in a memory-mapped cache file "
@@ -94,16 +117,16 @@ class ESSpec(_Table):
     @model_validator(mode="after")
     def _check(self) -> ESSpec:
         cap = self.episode_cap
-        if cap not in ("adaptive", "env") and not (isinstance(cap, int) and cap >= 1):
-            raise ValueError(f"episode_cap: expected 'adaptive', 'env' or a number of steps >= 1, "
-                             f"got {cap!r}")
+        if cap not in CAP_MODES and not (isinstance(cap, int) and cap >= 1):
+            raise ValueError(f"episode_cap: expected {', '.join(map(repr, CAP_MODES))} or a "
+                             f"number of steps >= 1, got {cap!r}")
         return self
 
 
 class BudgetSpec(_Table):
     """`[budget]`: when to stop; 0 means no limit. Training stops at the first limit reached."""
 
-    timesteps: int = Field(40_000_000, ge=0)
+    timesteps: int = Field(0, ge=0)
     iterations: int = Field(0, ge=0)
     wall_seconds: float = Field(0.0, ge=0.0)
 
@@ -132,7 +155,19 @@ class EvalSpec(_Table):
     """`[eval]`: evaluation of the unperturbed θ, without action noise."""
 
     every: int = Field(5, ge=0, description="iterations between evaluations; 0 = never")
-    episodes: int = Field(5, ge=1)
+    episodes: int = Field(5, ge=1, description="episodes per evaluation")
+    initial: bool = Field(True, description="also evaluate θ0, before the first update "
+                          "(progress.csv row 0), so a level an untrained policy already "
+                          "reaches is credited at the start")
+    early: int = Field(0, ge=0, description="also evaluate after each of the first `early` "
+                       "updates, so early crossings of a score are resolved (0 = only every "
+                       "`every`)")
+
+    def due(self, iteration: int) -> bool:
+        """Whether the θ after `iteration` updates is evaluated."""
+        if iteration == 0:
+            return self.initial
+        return iteration <= self.early or bool(self.every and iteration % self.every == 0)
 
 
 class CheckpointSpec(_Table):
@@ -147,10 +182,10 @@ class JobSpec(_Table):
 
     name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
     seed: int = Field(0, ge=0)
-    env: EnvSpec = EnvSpec()
+    env: EnvSpec
     policy: PolicySpec = PolicySpec()
     es: ESSpec = ESSpec()
-    budget: BudgetSpec = BudgetSpec()
+    budget: BudgetSpec
     workers: WorkersSpec = WorkersSpec()
     eval: EvalSpec = EvalSpec()
     checkpoint: CheckpointSpec = CheckpointSpec()
@@ -181,6 +216,13 @@ def validate(raw: dict[str, Any], source: Path | str) -> JobSpec:
 
 
 _UNION_TAGS = {"str", "int", "float", "bool"}
+_MISSING_HINTS = {
+    "env": " (an [env] table with id, e.g. id = \"Hopper-v5\")",
+    "env.id": " (a gymnasium id, e.g. id = \"Hopper-v5\")",
+    "budget": " (a [budget] table with timesteps, iterations or wall_seconds, e.g. "
+              "timesteps = 1_000_000)",
+    "name": " (the run's name, e.g. name = \"hopper\"; runs go to OUT/<name>/seed-<seed>/)",
+}
 
 
 def _describe(err: dict[str, Any]) -> str:
@@ -191,7 +233,7 @@ def _describe(err: dict[str, Any]) -> str:
         hint = _closest(loc)
         return f"unknown key '{key}'" + (f" (did you mean '{hint}'?)" if hint else "")
     if err["type"] == "missing":
-        return f"missing required key '{key}'"
+        return f"missing required key '{key}'" + _MISSING_HINTS.get(key, "")
     msg = err["msg"].removeprefix("Value error, ")
     if err["type"] == "value_error" and ": " in msg:
         sub, msg = msg.split(": ", 1)  # a model validator names its own key

@@ -24,7 +24,7 @@ from escli.envs import make_env
 from escli.errors import EsError, Interrupted, SpecError, UsageError, WorkerError
 from escli.interrupts import Signalled, StopSignals, disk_errors
 from escli.policies import make_policy
-from escli.runlog import ProgressLog
+from escli.runlog import COLUMNS, ProgressLog
 from escli.spec import JobSpec, apply_override, from_toml, to_toml, validate, with_changes
 
 STREAM_INIT, STREAM_REFERENCE = 2, 3
@@ -85,9 +85,8 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
         ProgressLog(run_dir / PROGRESS_FILE).create()
         trainer = Trainer(spec, run_dir, backend, state, Counters(timesteps=ref_steps), reporter,
                           _policy_arrays(cfg))
-        trainer.checkpoint()
         reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers, None))
-        return trainer.run()
+        return trainer.run(initial=True)
 
 
 def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
@@ -208,9 +207,13 @@ class Trainer:
         self._clock = time.monotonic() - counters.time_s
         self.signals = StopSignals()
 
-    def run(self) -> Summary:
+    def run(self, initial: bool = False) -> Summary:
+        """Iterate until a budget ends; `initial`: first evaluate θ0 (if the spec asks) and
+        write the iteration-0 checkpoint."""
         with self.signals:
             try:
+                if initial:
+                    self.begin()
                 while not (reason := self.stop_reason()):
                     self.step()
             except Signalled as e:
@@ -225,6 +228,32 @@ class Trainer:
         summary = Summary(self.run_dir, self.state.iteration, self.counters, reason)
         self.reporter.finish(summary)
         return summary
+
+    def begin(self) -> None:
+        """Iteration 0: θ0's evaluation as progress.csv row 0 (if `eval.initial`), then the
+        first checkpoint."""
+        c = replace(self.counters)
+        t0 = time.monotonic()
+        evaluated = self._evaluate_if_due(self.state, c)
+        if evaluated is not None:
+            returns_m, lengths_m = evaluated
+            row = dict.fromkeys(COLUMNS)
+            row.update({"iteration": 0, "timesteps": c.timesteps,
+                   "frames": c.timesteps * self.spec.env.frames_per_step, "episodes": c.episodes,
+                   "time_s": round(self._elapsed(), 3),
+                   "eval_return_mean": float(returns_m.mean()),
+                   "eval_return_std": float(returns_m.std()),
+                   "eval_len_mean": float(lengths_m.mean()),
+                   "theta_norm": float(np.linalg.norm(self.state.theta_d)),
+                   "obs_count": self.state.obstat.count,
+                   "steps_per_s": round((c.timesteps - self.counters.timesteps)
+                                        / max(time.monotonic() - t0, 1e-9), 1)})
+            with self.signals.critical():
+                self.log.append(row)
+                self.counters = c
+            self.reporter.iteration(row)
+        self._checkpoint_if_due(evaluated)
+        self.checkpoint()
 
     def _stop(self, error: EsError) -> None:
         """Save the last completed iteration, then stop with `error`."""
@@ -271,8 +300,8 @@ class Trainer:
         self._checkpoint_if_due(evaluated)
 
     def _evaluate_if_due(self, st: es.ESState, c: Counters):
-        every, i = self.spec.eval.every, st.iteration
-        if not every or i % every:
+        i = st.iteration
+        if not self.spec.eval.due(i):
             return None
         seeds = es.eval_seeds(self.spec.seed, i, self.spec.eval.episodes)
         returns_m, lengths_m = self.backend.run_eval(st.theta_d, st.obstat.mean_o,

@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import pytest
 from conftest import ES, tiny_job_text
@@ -38,6 +39,11 @@ def test_train_evaluate_resume(tmp_path, job):
     assert r.returncode == 0, r.stderr
     run = tmp_path / "results" / "tiny" / "seed-0"
     assert "es evaluate --checkpoint" in r.stdout and "es resume" in r.stdout
+    rel = Path("results") / "tiny" / "seed-0"
+    # piped, not a terminal: the next commands are printed whole, not wrapped at 80 columns
+    assert any(line.startswith(f"next: es evaluate --checkpoint {tmp_path / rel}   ")
+               and f"es resume {tmp_path / rel} --timesteps N" in line
+               for line in r.stdout.splitlines()), r.stdout
     assert sorted(p.name for p in run.iterdir()) == ["checkpoints", "job.toml", "progress.csv"]
     assert "sigma = 0.05" in (run / "job.toml").read_text()
     r = es("evaluate", "--checkpoint", run, "--episodes", "3", "--json")
@@ -45,6 +51,9 @@ def test_train_evaluate_resume(tmp_path, job):
     out = json.loads(r.stdout)
     assert out["episodes"] == 3 and len(out["returns"]) == 3 and len(out["lengths"]) == 3
     assert set(out) >= {"episodes", "return_mean", "return_std", "returns", "lengths"}
+    saved = json.loads((run / "evaluation.json").read_text())  # no path of this machine in it
+    assert saved["checkpoint"] == f"checkpoints/ckpt-{saved['iteration']:08d}.npz"
+    assert saved["returns"] == out["returns"]
     before = (run / "progress.csv").read_text().splitlines()
     steps = int(before[-1].split(",")[1])
     r = es("resume", run, "--timesteps", steps + 500, "--quiet")
@@ -57,17 +66,19 @@ def test_train_evaluate_resume(tmp_path, job):
     assert r.returncode == 2 and "es resume" in r.stderr
 
 
+MINIMAL = 'name = "x"\n[env]\nid = "Hopper-v5"\n[budget]\ntimesteps = 300\n'
 BAD = [
     ("syntax", 'name = "x"\n[es\n', [], "line 2"),
-    ("unknown key", 'name = "x"\n[es]\nsigmaa = 0.1\n', [], "did you mean 'es.sigma'"),
-    ("wrong type", 'name = "x"\n[es]\nsigma = "big"\n', [], "es.sigma"),
-    ("negative sigma", 'name = "x"\n[es]\nsigma = -1.0\n', [], "es.sigma"),
-    ("zero population", 'name = "x"\n[es]\npopulation = 0\n', [], "es.population"),
-    ("bins < 2", 'name = "x"\n[policy]\nbins = 1\n', [], "policy.bins"),
-    ("unknown env", 'name = "x"\n[env]\nid = "Hoper-v5"\n', [], "Hopper-v5"),
-    ("--set key", 'name = "x"\n', ["--set", "es.sigmaa=1"], "es.sigma"),
-    ("--set value", 'name = "x"\n', ["--set", "es.population=[1,"], "cannot parse"),
-    ("--workers 0", 'name = "x"\n', ["--workers", "0"], "--workers"),
+    ("unknown key", MINIMAL + '[es]\nsigmaa = 0.1\n', [], "did you mean 'es.sigma'"),
+    ("wrong type", MINIMAL + '[es]\nsigma = "big"\n', [], "es.sigma"),
+    ("negative sigma", MINIMAL + '[es]\nsigma = -1.0\n', [], "es.sigma"),
+    ("zero population", MINIMAL + '[es]\npopulation = 0\n', [], "es.population"),
+    ("bins < 2", MINIMAL + '[policy]\nbins = 1\n', [], "policy.bins"),
+    ("unknown env", MINIMAL.replace('"Hopper-v5"', '"Hoper-v5"'), [], "Hopper-v5"),
+    ("no env.id", 'name = "x"\n[budget]\ntimesteps = 300\n', [], "missing required key 'env'"),
+    ("--set key", MINIMAL, ["--set", "es.sigmaa=1"], "es.sigma"),
+    ("--set value", MINIMAL, ["--set", "es.population=[1,"], "cannot parse"),
+    ("--workers 0", MINIMAL, ["--workers", "0"], "--workers"),
 ]
 
 
@@ -91,7 +102,7 @@ def test_missing_paths_are_usage_errors(tmp_path):
     r = es("resume", tmp_path)
     assert r.returncode == 2 and "not a run directory" in r.stderr
     r = es("evaluate", "--checkpoint", tmp_path / "missing.npz")
-    assert r.returncode != 0 and "missing.npz" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 2 and "missing.npz" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_unwritable_output_directory(tmp_path, job):

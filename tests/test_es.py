@@ -68,9 +68,9 @@ def _told(returns_n2):
 
 def test_tell_steps_towards_better_perturbation():
     noise = NoiseTable.local(seed=0, size=1000)
-    spec = ESSpec(population=1, l2_coeff=0.0, noise_table_size=1000)
+    spec = ESSpec(population=1, l2_coeff=0.0, noise_table_size=1000, episode_cap="adaptive")
     state = es.ESState.initial(np.zeros(4, np.float32), 3)
-    asked = es.Ask(0, np.array([10]), np.array([0]), np.array([False]), None)
+    asked = es.Ask(0, np.array([10]), np.zeros((1, 2), int), np.zeros((1, 2), bool), None)
     new, info = es.tell(state, asked, _told([[1.0, 0.0]]), spec, noise)
     # +ε scored higher, so θ moves along +ε: each coordinate by lr in the direction of sign(ε)
     np.testing.assert_allclose(new.theta_d, 0.01 * np.sign(noise.get(10, 4)), rtol=1e-3)
@@ -82,7 +82,7 @@ def test_tell_drops_non_finite_pairs_and_keeps_theta_finite():
     noise = NoiseTable.local(seed=0, size=1000)
     spec = ESSpec(population=3, noise_table_size=1000)
     state = es.ESState.initial(np.ones(4, np.float32), 3)
-    asked = es.Ask(0, np.array([1, 2, 3]), np.zeros(3, int), np.zeros(3, bool), None)
+    asked = es.Ask(0, np.array([1, 2, 3]), np.zeros((3, 2), int), np.zeros((3, 2), bool), None)
     new, info = es.tell(state, asked, _told([[np.nan, 1.0], [2.0, 1.0], [np.inf, 0.0]]), spec,
                         noise)
     assert info.dropped_pairs == 2 and np.isfinite(new.theta_d).all()
@@ -96,8 +96,88 @@ def test_ask_is_a_function_of_seed_and_iteration():
     state = es.ESState.initial(np.zeros(100, np.float32), 3)
     a, b = es.ask(state, spec, 5, noise), es.ask(state, spec, 5, noise)
     assert np.array_equal(a.noise_idx_n, b.noise_idx_n)
-    assert np.array_equal(a.env_seed_n, b.env_seed_n)
+    assert np.array_equal(a.env_seed_n2, b.env_seed_n2)
+    assert np.array_equal(a.obs_flag_n2, b.obs_flag_n2)
     assert a.noise_idx_n.max() <= 10_000 - 100 and a.noise_idx_n.min() >= 0
-    assert 0 < a.obs_flag_n.sum() < 50
+    assert 0 < a.obs_flag_n2.sum() < 100
     other = es.ask(state, spec, 6, noise)
     assert not np.array_equal(a.noise_idx_n, other.noise_idx_n)
+
+
+def _ask(**es_keys) -> es.Ask:
+    noise = NoiseTable.local(seed=0, size=10_000)
+    spec = ESSpec(noise_table_size=10_000, **es_keys)
+    return es.ask(es.ESState.initial(np.zeros(100, np.float32), 3), spec, 7, noise)
+
+
+def test_independent_pair_seeds_differ_and_shared_ones_are_equal():
+    independent = _ask(population=200, pair_seeds="independent").env_seed_n2
+    assert independent.shape == (200, 2) and (independent[:, 0] != independent[:, 1]).all()
+    shared = _ask(population=200, pair_seeds="shared").env_seed_n2
+    assert shared.shape == (200, 2) and (shared[:, 0] == shared[:, 1]).all()
+
+
+def test_independent_pair_seeds_give_different_reset_states():
+    import gymnasium as gym
+
+    seeds_n2 = _ask(population=3, pair_seeds="independent").env_seed_n2
+    env = gym.make("Hopper-v5")
+    for plus, minus in seeds_n2:
+        assert not np.array_equal(env.reset(seed=int(plus))[0], env.reset(seed=int(minus))[0])
+    env.close()
+
+
+def test_obs_flags_are_per_rollout_at_the_documented_rate():
+    """Each of the 2n rollouts is flagged on its own with probability obs_norm_prob: both
+    members of a pair can be, and the count is binomial(2n, p)."""
+    flags_n2 = _ask(population=5000, obs_norm_prob=0.1).obs_flag_n2
+    assert flags_n2.shape == (5000, 2)
+    p, n = 0.1, flags_n2.size
+    assert abs(flags_n2.mean() - p) < 4 * np.sqrt(p * (1 - p) / n)  # 4 standard errors
+    assert abs(flags_n2[:, 1].mean() - p) < 4 * np.sqrt(p * (1 - p) / 5000)  # −ε records too
+    assert (flags_n2.all(axis=1)).sum() > 0  # both members of a pair, sometimes
+
+
+def test_obs_norm_min_tops_up_the_flags():
+    assert _ask(population=40, obs_norm_prob=0.0).obs_flag_n2.sum() == 0
+    assert _ask(population=40, obs_norm_prob=0.0, obs_norm_min=6).obs_flag_n2.sum() == 6
+    assert _ask(population=2, obs_norm_prob=0.0, obs_norm_min=9).obs_flag_n2.sum() == 4
+    many = _ask(population=40, obs_norm_prob=1.0, obs_norm_min=6).obs_flag_n2
+    assert many.all()  # the minimum never removes flags
+
+
+def _cap_after(spec: ESSpec, lengths_per_iteration) -> list[int | None]:
+    """The cap each iteration ran with, fed the given lengths (n2 arrays) in turn."""
+    noise = NoiseTable.local(seed=0, size=1000)
+    state = es.ESState.initial(np.zeros(4, np.float32), 3)
+    caps = []
+    for lengths in lengths_per_iteration:
+        asked = es.ask(state, spec, 0, noise)
+        caps.append(asked.max_steps)
+        n = spec.population
+        told = es.Tell(np.zeros((n, 2)), np.asarray(lengths).reshape(n, 2), np.zeros(3),
+                       np.zeros(3), 0.0)
+        state, _ = es.tell(state, asked, told, spec, noise)
+    return caps
+
+
+def test_grow_cap_is_the_reference_rule_and_never_shrinks():
+    spec = ESSpec(population=2, noise_table_size=1000, episode_cap="grow", cap_initial=100,
+                  cap_threshold=0.5, cap_ratio=1.5)
+    caps = _cap_after(spec, [
+        [100, 100, 3, 4],   # half hit the cap 100 → 150
+        [150, 3, 4, 5],     # a quarter → stays
+        [1, 1, 1, 1],       # all short: the 'adaptive' rule would shrink it; 'grow' never does
+        [150, 150, 150, 9],  # → 225
+        [0, 0, 0, 0],
+    ])
+    assert caps == [100, 150, 150, 150, 225]
+
+
+def test_adaptive_cap_can_shrink_and_env_cap_is_none():
+    spec = ESSpec(population=1, noise_table_size=1000, episode_cap="adaptive")
+    assert _cap_after(spec, [[100, 100], [10, 20], [5, 5]]) == [None, 200, 30]
+    spec = ESSpec(population=1, noise_table_size=1000, episode_cap="env")
+    assert _cap_after(spec, [[100, 100], [10, 20]]) == [None, None]
+    spec = ESSpec(population=1, noise_table_size=1000, episode_cap=77)
+    assert _cap_after(spec, [[77, 77], [10, 20]]) == [77, 77]

@@ -4,11 +4,13 @@ import pytest
 from escli.obstat import ObStat
 
 
-def test_empty_statistics_start_at_zero_mean_and_the_floor():
+def test_empty_statistics_start_as_the_reference_mean_0_std_1():
+    """The reference's RunningStat(eps=1e-2): sum 0, sum of squares 1e-2, count 1e-2."""
     s = ObStat.empty(3)
     assert s.count == pytest.approx(1e-2)
+    np.testing.assert_array_equal(s.sumsq_o, 1e-2)
     np.testing.assert_array_equal(s.mean_o, 0.0)
-    np.testing.assert_allclose(s.std_o, 0.1)
+    np.testing.assert_array_equal(s.std_o, 1.0)
 
 
 def test_merge_is_the_statistics_of_all_data():
@@ -20,6 +22,9 @@ def test_merge_is_the_statistics_of_all_data():
     both = np.concatenate([a, b])
     assert s.count == pytest.approx(800.01)
     np.testing.assert_allclose(s.mean_o, both.sum(0) / 800.01, rtol=1e-5)
+    # the reference's initial 1e-2 of sum of squares stays in, as its RunningStat keeps it
+    var = (np.square(both).sum(0) + 1e-2) / 800.01 - np.square(both.sum(0) / 800.01)
+    np.testing.assert_allclose(s.std_o, np.sqrt(var), rtol=1e-6)
     np.testing.assert_allclose(s.std_o, both.std(0), rtol=1e-2)
 
 

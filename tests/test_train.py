@@ -55,7 +55,7 @@ def test_exact_resume(tmp_path, reporter):
     summary = resume_run(run_dir, reporter)
     assert summary.iterations == 6
     assert_same_run(final(run_dir_for(spec, tmp_path / "once")), final(run_dir))
-    assert [int(r["iteration"]) for r in final(run_dir)[1]] == [1, 2, 3, 4, 5, 6]
+    assert [int(r["iteration"]) for r in final(run_dir)[1]] == [0, 1, 2, 3, 4, 5, 6]
 
 
 def test_resume_after_a_lost_iteration_recomputes_it(tmp_path, reporter):
@@ -79,15 +79,20 @@ def test_train_refuses_an_existing_run(tmp_path, reporter):
 
 
 def test_counters_and_rows(tmp_path, reporter):
-    spec = small_spec(budget={"iterations": 4}, eval={"every": 2, "episodes": 3})
+    spec = small_spec(budget={"iterations": 4}, eval={"every": 2, "episodes": 3},
+                      es={"episode_cap": "adaptive"})
     summary = start_run(spec, tmp_path, reporter)
     rows = reporter.rows
-    assert [r["iteration"] for r in rows] == [1, 2, 3, 4]
-    assert rows[0]["eval_return_mean"] is None and rows[1]["eval_return_mean"] is not None
-    # every step is counted: 2 rollouts per pair, plus the evaluation episodes
-    assert summary.counters.episodes == 4 * 2 * 6 + 2 * 3
-    assert rows[0]["episode_cap"] is None and rows[1]["episode_cap"] == int(
-        2 * rows[0]["episode_len_mean"])
+    assert [r["iteration"] for r in rows] == [0, 1, 2, 3, 4]  # row 0: θ0's evaluation
+    assert rows[0]["eval_return_mean"] is not None and rows[0]["return_mean"] is None
+    assert rows[1]["eval_return_mean"] is None and rows[2]["eval_return_mean"] is not None
+    # every step is counted: 2 rollouts per pair, plus the evaluation episodes (θ0's too)
+    assert summary.counters.episodes == 4 * 2 * 6 + 3 * 3
+    assert rows[0]["timesteps"] == int(rows[0]["eval_len_mean"] * 3)
+    assert rows[1]["episode_cap"] is None and rows[2]["episode_cap"] == int(
+        2 * rows[1]["episode_len_mean"])
+    logged = ProgressLog(run_dir_for(spec, tmp_path) / "progress.csv").rows()
+    assert [int(r["iteration"]) for r in logged] == [0, 1, 2, 3, 4]
     assert (run_dir_for(spec, tmp_path) / "checkpoints" / "best.npz").is_file()
 
 
@@ -116,3 +121,15 @@ def test_pipeline_depth_drops_to_one_for_the_last_tasks():
     assert PIPELINE == 2
     assert pipeline_depth(10, 2) == 2 and pipeline_depth(3, 2) == 2
     assert pipeline_depth(2, 2) == 1 and pipeline_depth(1, 2) == 1 and pipeline_depth(0, 4) == 1
+
+
+def test_early_evaluations_then_every(tmp_path, reporter):
+    spec = small_spec(budget={"iterations": 7}, eval={"every": 3, "episodes": 1, "early": 2})
+    start_run(spec, tmp_path, reporter)
+    assert [r["iteration"] for r in reporter.rows if r["eval_return_mean"] is not None] == [
+        0, 1, 2, 3, 6]
+    spec = small_spec(name="no-initial", budget={"iterations": 2},
+                      eval={"every": 2, "episodes": 1, "initial": False})
+    rep = type(reporter)()
+    start_run(spec, tmp_path, rep)
+    assert [r["iteration"] for r in rep.rows] == [1, 2]

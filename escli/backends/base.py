@@ -22,8 +22,9 @@ from escli.policies import make_policy
 from escli.rollouts import rollout
 from escli.spec import EnvSpec, PolicySpec
 
-# Task tuples (cheap to send): ("pair", noise_idx, env_seed, collect_obs, max_steps)
+# Task tuples (cheap to send): ("pair", noise_idx, (seed+, seed−), (collect+, collect−), max_steps)
 #                              ("eval", env_seed, max_steps)
+# Pair results: (return+, return−, length+, length−, obs_sum_o | None, obs_sumsq_o | None, obs_count)
 
 
 @dataclass(frozen=True)
@@ -50,11 +51,14 @@ class RolloutConfig:
 class ParamBlock:
     """θ (d) and the obs mean/std (o each), float32, in one block (shared memory or local)."""
 
-    def __init__(self, dim: int, obs_dim: int, shm: shared_memory.SharedMemory | None = None):
+    def __init__(self, dim: int, obs_dim: int, shm: shared_memory.SharedMemory | None = None,
+                 fresh: bool = True):
         size = dim + 2 * obs_dim
         buf = shm.buf if shm is not None else bytearray(size * 4)
         flat = np.ndarray((size,), dtype=np.float32, buffer=buf)
         self.theta_d, self.mean_o, self.std_o = flat[:dim], flat[dim : dim + obs_dim], flat[dim + obs_dim :]
+        if fresh:  # a new block holds std 1 until the first write, never the 0 that means 1/0
+            self.std_o[:] = 1.0
         self.dim, self.obs_dim, self.shm = dim, obs_dim, shm
 
     @classmethod
@@ -64,7 +68,7 @@ class ParamBlock:
 
     @classmethod
     def attach(cls, name: str, dim: int, obs_dim: int) -> ParamBlock:
-        return cls(dim, obs_dim, attach_shm(name))
+        return cls(dim, obs_dim, attach_shm(name), fresh=False)
 
     def write(self, theta_d: np.ndarray, mean_o: np.ndarray, std_o: np.ndarray) -> None:
         self.theta_d[:], self.mean_o[:], self.std_o[:] = theta_d, mean_o, std_o
@@ -87,7 +91,7 @@ class RolloutWorker:
                                   cfg.reference_batch)
         self.noise, self.params, self.sigma = noise, params, cfg.sigma
         self.action_noise_std = cfg.policy.action_noise_std
-        self.buf_d = np.empty(self.policy.num_params, np.float32)
+        self.buf_d = np.zeros(self.policy.num_params, np.float32)
         self.scaled_d = np.empty_like(self.buf_d)
         self.policy.bind(self.buf_d)
 
@@ -98,17 +102,26 @@ class RolloutWorker:
             self.buf_d[:] = self.params.theta_d
             ep = rollout(self.env, self.policy, seed=seed, max_steps=_min(max_steps, self.limit))
             return ep.ret, ep.length
-        _, idx, seed, collect, max_steps = task
+        _, idx, seeds, collect, max_steps = task
         max_steps = _min(max_steps, self.limit)
-        collect = collect and self.policy.uses_obs_stats
+        uses_obs = self.policy.uses_obs_stats
         np.multiply(self.noise.get(idx, self.buf_d.size), self.sigma, out=self.scaled_d)
-        results = []
-        for perturb, record in ((np.add, collect), (np.subtract, False)):  # θ + σε, θ − σε
-            perturb(self.params.theta_d, self.scaled_d, out=self.buf_d)
-            results.append(rollout(self.env, self.policy, seed=seed, max_steps=max_steps,
-                                   action_noise_std=self.action_noise_std, collect_obs=record))
-        pos, neg = results
-        return pos.ret, neg.ret, pos.length, neg.length, pos.obs_sum_o, pos.obs_sumsq_o
+        pos, neg = (self._perturbed(perturb, seed, record and uses_obs, max_steps)
+                    for perturb, seed, record in zip((np.add, np.subtract), seeds, collect,
+                                                     strict=True))  # θ + σε, θ − σε
+        obs_sum_o = obs_sumsq_o = None
+        obs_count = 0
+        for ep in (pos, neg):  # only finite episodes feed the statistics
+            if ep.obs_sum_o is not None and np.isfinite(ep.ret):
+                obs_sum_o = ep.obs_sum_o if obs_sum_o is None else obs_sum_o + ep.obs_sum_o
+                obs_sumsq_o = ep.obs_sumsq_o if obs_sumsq_o is None else obs_sumsq_o + ep.obs_sumsq_o
+                obs_count += ep.length
+        return pos.ret, neg.ret, pos.length, neg.length, obs_sum_o, obs_sumsq_o, obs_count
+
+    def _perturbed(self, perturb, seed: int, record: bool, max_steps: int | None):
+        perturb(self.params.theta_d, self.scaled_d, out=self.buf_d)
+        return rollout(self.env, self.policy, seed=seed, max_steps=max_steps,
+                       action_noise_std=self.action_noise_std, collect_obs=record)
 
     def close(self) -> None:
         self.env.close()
@@ -154,15 +167,15 @@ class Backend(ABC):
     def run_pairs(self, theta_d, mean_o, std_o, asked: Ask) -> Tell:
         """Both members of every asked pair, with θ ± σε; obs sums from flagged rollouts."""
         self._publish(theta_d, mean_o, std_o)
-        tasks = [("pair", int(i), int(s), bool(f), asked.max_steps)
-                 for i, s, f in zip(asked.noise_idx_n, asked.env_seed_n, asked.obs_flag_n,
+        tasks = [("pair", int(i), (int(s[0]), int(s[1])), (bool(f[0]), bool(f[1])), asked.max_steps)
+                 for i, s, f in zip(asked.noise_idx_n, asked.env_seed_n2, asked.obs_flag_n2,
                                     strict=True)]
         out = self._execute(tasks)
         obs_dim = self.params.obs_dim
         obs_sum_o, obs_sumsq_o, count = np.zeros(obs_dim), np.zeros(obs_dim), 0.0
         for r in out:  # in pair order, so the float sums are the same for any worker count
-            if r[4] is not None and np.isfinite(r[0]):
-                obs_sum_o, obs_sumsq_o, count = obs_sum_o + r[4], obs_sumsq_o + r[5], count + r[2]
+            if r[4] is not None:
+                obs_sum_o, obs_sumsq_o, count = obs_sum_o + r[4], obs_sumsq_o + r[5], count + r[6]
         return Tell(
             returns_n2=np.array([(r[0], r[1]) for r in out], dtype=np.float64).reshape(-1, 2),
             lengths_n2=np.array([(r[2], r[3]) for r in out], dtype=np.int64).reshape(-1, 2),

@@ -1,0 +1,204 @@
+"""The ablation behind the defaults: each choice of "Faithful by default" against its
+alternative, made by `es` itself, written up into docs/ablations.md.
+
+    python docs/make_ablations.py run      # trains every missing run (resumes unfinished ones)
+    python docs/make_ablations.py write    # docs/ablations.md from the recorded runs
+
+The base configuration is the reference code's behaviour (openai/evolution-strategies-starter):
+independent reset seeds for the two members of a pair, the environment's own episode limit,
+each rollout recording observation statistics with probability 0.01. Each variant changes one
+choice and keeps the rest. Seeds 100 and 101 are tuning seeds, never reported in Table 1
+(which uses seeds 0-5). Runs go to docs/ablation-runs/<variant>/<job>/seed-<N>/ (not results/,
+so that `es report results` holds the Table 1 runs only).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "docs" / "ablation-runs"
+ES = str(Path(sys.executable).with_name("es"))
+SEEDS = (100, 101)
+BUDGET = 2_000_000  # timesteps per run (evaluation steps included, as everywhere in es)
+ENVS = {  # job file → gymnasium id (the TRPO scores of escli/data/table3.csv are per id)
+    "hopper": "Hopper-v5",
+    "walker2d": "Walker2d-v5",
+    "half_cheetah": "HalfCheetah-v5",
+    "swimmer": "Swimmer-v5",
+}
+BASE = {
+    "es.population": "40", "es.pair_seeds": "independent", "es.episode_cap": "env",
+    "es.obs_norm_prob": "0.01", "es.obs_norm_min": "0",
+    "eval.every": "2", "eval.early": "0", "eval.initial": "true", "eval.episodes": "5",
+    "checkpoint.every": "20", "checkpoint.keep": "1",
+}
+VARIANTS = {  # name → (what changes, the overrides on top of BASE)
+    "reference": ("the reference code's behaviour (the base)", {}),
+    "shared-seeds": ("es.pair_seeds = 'shared' (common random numbers)",
+                     {"es.pair_seeds": "shared"}),
+    "adaptive-cap": ("es.episode_cap = 'adaptive' (2 × last mean length)",
+                     {"es.episode_cap": "adaptive"}),
+    "obs-prob-0.1": ("es.obs_norm_prob = 0.1 (8 recorded rollouts per iteration, not 0.8)",
+                     {"es.obs_norm_prob": "0.1"}),
+}
+FIXED_BUDGETS = (500_000, 1_000_000, 2_000_000)
+
+
+def command(variant: str, job: str, seed: int) -> list[str]:
+    sets = {**BASE, **VARIANTS[variant][1]}
+    args = [ES, "train", f"jobs/{job}.toml", "--seed", str(seed), "--timesteps", str(BUDGET),
+            "--out", f"docs/ablation-runs/{variant}", "--workers", "2", "--quiet"]
+    for key, value in sets.items():
+        args += ["--set", f"{key}={value}"]
+    return args
+
+
+def run_dir(variant: str, job: str, seed: int) -> Path:
+    return OUT / variant / job / f"seed-{seed}"
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path / "progress.csv", newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def _finished(path: Path) -> bool:
+    return (path / "progress.csv").is_file() and int(_rows(path)[-1]["timesteps"]) >= BUDGET
+
+
+def run_all() -> None:
+    for seed in SEEDS:  # interleaved, so a slower stretch of the machine hits every variant
+        for job in ENVS:
+            for variant in VARIANTS:
+                path = run_dir(variant, job, seed)
+                if _finished(path):
+                    continue
+                if (path / "job.toml").is_file():
+                    args = [ES, "resume", str(path), "--quiet"]
+                else:
+                    args = command(variant, job, seed)
+                print(" ".join(args[1:]), flush=True)
+                subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+
+
+def trpo_score(env_id: str, pct: int) -> float:
+    with open(ROOT / "escli" / "data" / "table3.csv", newline="", encoding="utf-8") as f:
+        for r in csv.DictReader(f):
+            if r["gym_id"] == env_id and int(r["progress_pct"]) == pct:
+                return float(r["trpo_score"])
+    raise KeyError(env_id)
+
+
+def measures(path: Path, env_id: str) -> dict[str, float | None]:
+    """Eval return at the fixed budgets (the last evaluation at or before each), the first
+    evaluated timestep at or above TRPO's 50 % score, and the wall time."""
+    rows = _rows(path)
+    ev = [(int(r["timesteps"]), float(r["eval_return_mean"])) for r in rows if r["eval_return_mean"]]
+    out: dict[str, float | None] = {}
+    for b in FIXED_BUDGETS:
+        before = [ret for t, ret in ev if t <= b]
+        out[f"eval@{b}"] = before[-1] if before else None
+    level = trpo_score(env_id, 50)
+    out["t50"] = next((t for t, ret in ev if ret >= level), None)
+    out["wall_s"] = float(rows[-1]["time_s"])
+    return out
+
+
+def _mean(values: list[float | None]) -> str:
+    done = [v for v in values if v is not None]
+    if not done:
+        return "—"
+    return f"{np.mean(done):,.0f}" if len(done) == len(values) else f"{np.mean(done):,.0f}*"
+
+
+def _t50(values: list[float | None]) -> str:
+    reached = [v for v in values if v is not None]
+    if len(reached) < len(values):
+        return f"{len(reached)}/{len(values)} reached" + (
+            f" ({np.mean(reached) / 1e6:.2f}M)" if reached else "")
+    return f"{np.mean(reached) / 1e6:.2f}M"
+
+
+def write() -> Path:
+    lines = [
+        "# Ablation: the reference's behaviour against ours, one choice at a time",
+        "",
+        "Generated by `python docs/make_ablations.py write` from the runs that "
+        "`python docs/make_ablations.py run` trained into `docs/ablation-runs/` (their "
+        "`job.toml` and `progress.csv` are committed). Do not edit by hand.",
+        "",
+        f"- Machine: {os.cpu_count()} cores ({platform.machine()}, {platform.system()}), "
+        "2 rollout workers; the machine was also used for development while these ran, "
+        "so wall times are indicative only.",
+        f"- Budget: {BUDGET:,} timesteps per run (evaluation steps included); tuning seeds "
+        f"{', '.join(map(str, SEEDS))}, never reported in Table 1.",
+        "- Every run: the shipped job file (`jobs/<job>.toml`: population 40, σ 0.02, Adam "
+        "0.01, L2 0.005, MLP 64-64 tanh, 10 bins for Hopper and Swimmer) with these overrides: "
+        + ", ".join(f"`{k}={v}`" for k, v in BASE.items()) + ". Each variant changes one of them.",
+        "- Measures, each the mean over the seeds: the evaluation return (5 episodes, no "
+        "noise) last recorded at or before 0.5 M, 1 M and 2 M timesteps; the first evaluated "
+        "timestep with a return at or above TRPO's 50 % score (`escli/data/table3.csv`); the "
+        "wall time of the run. `*`: not every seed has a value.",
+        "",
+        "Command of one run, e.g. the reference variant on Hopper, seed 100:",
+        "",
+        "```sh",
+        " ".join(["es", *command("reference", "hopper", 100)[1:]]),
+        "```",
+        "",
+        "| variant | changes |",
+        "|---|---|",
+    ]
+    lines += [f"| {name} | {what} |" for name, (what, _) in VARIANTS.items()]
+    for job, env_id in ENVS.items():
+        level = trpo_score(env_id, 50)
+        lines += ["", f"## {env_id}", "", f"TRPO's 50 % score: {level:g}.", "",
+                  "| variant | seeds | eval @ 0.5 M | eval @ 1 M | eval @ 2 M | "
+                  "timesteps to 50 % | wall time (s) |",
+                  "|---|---|---|---|---|---|---|"]
+        for variant in VARIANTS:
+            ms = [measures(run_dir(variant, job, s), env_id) for s in SEEDS
+                  if _finished(run_dir(variant, job, s))]
+            if not ms:
+                lines.append(f"| {variant} | 0 | — | — | — | — | — |")
+                continue
+            cells = [_mean([m[f"eval@{b}"] for m in ms]) for b in FIXED_BUDGETS]
+            lines.append(f"| {variant} | {len(ms)} | " + " | ".join(cells) + " | "
+                         + _t50([m["t50"] for m in ms]) + f" | {_mean([m['wall_s'] for m in ms])} |")
+    lines += ["", "## Per run", "", "| variant | env | seed | " + " | ".join(
+        f"eval @ {b / 1e6:g} M" for b in FIXED_BUDGETS) + " | to 50 % | wall (s) |",
+        "|---|---|---|" + "---|" * (len(FIXED_BUDGETS) + 2)]
+    for variant in VARIANTS:
+        for job, env_id in ENVS.items():
+            for s in SEEDS:
+                if not _finished(run_dir(variant, job, s)):
+                    continue
+                m = measures(run_dir(variant, job, s), env_id)
+                cells = ["—" if m[f"eval@{b}"] is None else f"{m[f'eval@{b}']:,.0f}"
+                         for b in FIXED_BUDGETS]
+                t50 = "not reached" if m["t50"] is None else f"{m['t50']:,}"
+                lines.append(f"| {variant} | {env_id} | {s} | " + " | ".join(cells)
+                             + f" | {t50} | {m['wall_s']:,.0f} |")
+    path = ROOT / "docs" / "ablations.md"
+    conclusions = ROOT / "docs" / "ablations-conclusions.md"
+    if conclusions.is_file():  # the reading of the table, written by a person, kept beside it
+        lines += ["", conclusions.read_text(encoding="utf-8").rstrip()]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] == ["run"]:
+        run_all()
+    elif sys.argv[1:] == ["write"]:
+        print(write())
+    else:
+        sys.exit("usage: python docs/make_ablations.py run|write")
