@@ -58,7 +58,7 @@ def es_run_rows(env_id: str, workers: int, seconds: float, population: int,
     spec = validate({"name": "bench", "env": {"id": env_id}, "es": {"population": population},
                      "budget": {"timesteps": 0, "iterations": iterations,
                                 "wall_seconds": 0.0 if iterations else seconds},
-                     "workers": {"count": workers}, "eval": {"every": 0},
+                     "workers": {"count": workers}, "eval": {"every": 0, "initial": False},
                      "checkpoint": {"every": 10**9}}, "benchmark")
     with tempfile.TemporaryDirectory() as out:
         start_run(spec, Path(out), _Quiet())

@@ -10,6 +10,7 @@ previous checkpoint untouched.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import io
 import json
@@ -42,10 +43,43 @@ class Checkpoint:
     spec_toml: str
     path: Path
     policy_arrays: dict[str, np.ndarray]  # e.g. the VBN reference batch
+    software: dict[str, Any] = None  # versions that determine θ and the machine (`software()`)
 
     @property
     def reference_batch(self) -> np.ndarray | None:
         return self.policy_arrays.get("reference_batch")
+
+
+THETA_PACKAGES = ("numpy", "gymnasium", "mujoco", "ale-py")
+
+
+@functools.cache
+def software() -> dict[str, Any]:
+    """The versions that determine θ (python and the packages whose numbers feed it) and the
+    machine it was made on, recorded in every checkpoint."""
+    import importlib.metadata as md
+    import os
+    import platform
+
+    versions: dict[str, Any] = {"python": platform.python_version()}
+    for name in THETA_PACKAGES:
+        try:
+            versions[name] = md.version(name)
+        except md.PackageNotFoundError:
+            versions[name] = None
+    versions["machine"] = {"cores": os.cpu_count(), "arch": platform.machine(),
+                           "system": platform.system()}
+    return versions
+
+
+def version_changes(recorded: dict[str, Any] | None) -> list[str]:
+    """'name a → b' for each θ-determining version that differs from this process's."""
+    if not recorded:
+        return []
+    now = software()
+    keys = ("python", *THETA_PACKAGES)
+    return [f"{k} {recorded.get(k)} → {now[k]}" for k in keys
+            if k in recorded and recorded.get(k) != now[k]]
 
 
 def _arrays(state: ESState) -> dict[str, np.ndarray]:
@@ -84,6 +118,7 @@ def encode(state: ESState, counters: dict[str, Any], spec_toml: str,
         "obs_count": state.obstat.count,
         "counters": counters,
         "spec_toml": spec_toml,
+        "software": software(),
     }
     meta_bytes = json.dumps({**meta, "sha256": _digest(arrays, meta)}).encode()
     buf = io.BytesIO()
@@ -139,7 +174,8 @@ def load(path: Path) -> Checkpoint:
     )
     policy_arrays = {k.removeprefix(POLICY_PREFIX): v for k, v in arrays.items()
                      if k.startswith(POLICY_PREFIX)}
-    return Checkpoint(state, meta["counters"], meta["spec_toml"], path, policy_arrays)
+    return Checkpoint(state, meta["counters"], meta["spec_toml"], path, policy_arrays,
+                      meta.get("software") or {})
 
 
 class CheckpointStore:

@@ -19,7 +19,7 @@ import numpy as np
 
 from escli import es
 from escli.backends import Backend, RolloutConfig, default_workers, make_backend
-from escli.checkpoint import CheckpointStore, atomic_write
+from escli.checkpoint import CheckpointStore, atomic_write, version_changes
 from escli.envs import make_env
 from escli.errors import EsError, Interrupted, SpecError, UsageError, WorkerError
 from escli.interrupts import Signalled, StopSignals, disk_errors
@@ -111,6 +111,10 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
         spec = with_changes(spec, budget=budget)
     store = CheckpointStore(run_dir / CHECKPOINT_DIR, spec.checkpoint.keep)
     ckpt = store.latest(warn=reporter.warn)
+    changed = version_changes(ckpt.software)
+    if changed:
+        reporter.warn(f"{ckpt.path}: made with other versions ({', '.join(changed)}); the run "
+                      "continues, but θ may differ from an uninterrupted run's")
     policy, cfg, _ = _build(spec, ckpt.reference_batch)
     if ckpt.state.theta_d.shape != (policy.num_params,):
         raise SpecError(f"{ckpt.path}: θ has {ckpt.state.theta_d.size} parameters but "

@@ -133,3 +133,18 @@ def test_early_evaluations_then_every(tmp_path, reporter):
     rep = type(reporter)()
     start_run(spec, tmp_path, rep)
     assert [r["iteration"] for r in rep.rows] == [1, 2]
+
+
+def test_checkpoints_record_versions_and_resume_warns_when_they_differ(tmp_path, reporter,
+                                                                      monkeypatch):
+    import escli.checkpoint as ck
+
+    spec = small_spec(budget={"iterations": 1})
+    start_run(spec, tmp_path, reporter)
+    run_dir = run_dir_for(spec, tmp_path)
+    saved = CheckpointStore(run_dir / "checkpoints", 2).latest()
+    assert saved.software["numpy"] == np.__version__ and saved.software["machine"]["cores"] >= 1
+    other = {**ck.software(), "numpy": "0.0.1"}
+    monkeypatch.setattr(ck, "software", lambda: other)
+    resume_run(run_dir, reporter, iterations=2)
+    assert any(f"numpy {np.__version__} → 0.0.1" in w for w in reporter.warnings), reporter.warnings
