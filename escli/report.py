@@ -14,6 +14,7 @@ import csv
 import datetime as dt
 import io
 import json
+import os
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +40,9 @@ class Run:
     eval_k: np.ndarray
     evaluation: dict | None = None
     pair_seeds: str = "independent"  # es.pair_seeds: like-for-like with the paper only if independent
+    timesteps: int = 0  # the last row's
+    time_s: float = 0.0  # the last row's wall-clock seconds, summed across resumes
+    budget: int = 0  # budget.timesteps of the run's job.toml (0 = none)
 
 
 @dataclass
@@ -64,10 +68,12 @@ def load_run(run_dir: Path) -> Run:
     evaluation = None
     if (run_dir / EVALUATION_FILE).is_file():
         evaluation = json.loads((run_dir / EVALUATION_FILE).read_text(encoding="utf-8"))
+    last = rows[-1] if rows else {"timesteps": "0", "time_s": "0"}
     return Run(run_dir, spec.name, spec.env.id, spec.seed,
                np.array([float(r["timesteps"]) for r in evals]),
                np.array([float(r["eval_return_mean"]) for r in evals]), evaluation,
-               spec.es.pair_seeds)
+               spec.es.pair_seeds, int(last["timesteps"] or 0), float(last["time_s"] or 0.0),
+               spec.budget.timesteps)
 
 
 def find_runs(results_dir: Path, warnings: list[str]) -> list[Run]:
@@ -148,7 +154,8 @@ def table1(curves):
             hit = first_crossing(t_g, mean_g, lv.trpo_score)
             if hit is None:
                 k = int(np.argmax(mean_g))
-                ours, ratio = f"not reached (max {mean_g[k]:.1f} at {_fmt_steps(t_g[k])} steps)", "—"
+                ours, ratio = (f"not reached by {_fmt_steps(t_g[-1])} (max {mean_g[k]:.1f} at "
+                               f"{_fmt_steps(t_g[k])} steps)"), "—"
             else:
                 ours, ratio = _fmt_steps(hit), f"{hit / lv.trpo_timesteps:.2f}"
             ours_ratios.append(ratio)
@@ -158,6 +165,46 @@ def table1(curves):
         layout.append([f"{levels[0].env} ({name})", *[f"{lv.ratio:.2f}" for lv in levels],
                        *ours_ratios, seeds_kind])
     return detail, layout
+
+
+def worse_levels(layout: list[list[str]]) -> list[str]:
+    """'env level' for every Table 1 cell where our ratio is above the paper's (or missing)."""
+    out = []
+    for row in layout:
+        for k, pct in enumerate(("25%", "50%", "75%", "100%")):
+            paper_r, ours = row[1 + k], row[5 + k]
+            if ours == "—" or float(ours) > float(paper_r):
+                out.append(f"{row[0]} {pct}")
+    return out
+
+
+def runs_table(groups) -> list[list[str]]:
+    """One row per Table 1 run: what it cost and what it reached."""
+    rows = []
+    for (_, env_id), runs in groups.items():
+        if not paper.levels_for(env_id):
+            continue
+        for r in sorted(runs, key=lambda r: r.seed):
+            final = r.evaluation["return_mean"] if r.evaluation else None
+            episodes = r.evaluation["episodes"] if r.evaluation else None
+            best = float(r.eval_k.max()) if r.eval_k.size else None
+            rows.append([r.name, env_id, str(r.seed), _fmt_steps(r.timesteps),
+                         _fmt_steps(r.budget) if r.budget else "—", f"{r.time_s / 60:,.1f}",
+                         "—" if final is None else f"{final:.1f} ({episodes} episodes)",
+                         "—" if best is None else f"{best:.1f}", _cores(r.run_dir)])
+    return rows
+
+
+def _cores(run_dir: Path) -> str:
+    """The machine a run was made on, from its newest checkpoint's metadata."""
+    from escli.checkpoint import CheckpointError, CheckpointStore
+
+    try:
+        ckpt = CheckpointStore(run_dir / "checkpoints", keep=1).latest()
+    except CheckpointError:
+        return "—"
+    machine = (ckpt.software or {}).get("machine") or {}
+    return f"{machine['cores']} cores" if machine.get("cores") else "—"
 
 
 def table2(groups, warnings: list[str]) -> list[list[str]]:
@@ -192,6 +239,8 @@ T1_COLUMNS = ["environment (job)", "level", "TRPO score", "TRPO timesteps", "pap
               "paper ratio", "our ES timesteps", "our ratio", "seeds", "pair seeds"]
 T1_LAYOUT = ["environment (job)", "paper 25%", "paper 50%", "paper 75%", "paper 100%",
              "ours 25%", "ours 50%", "ours 75%", "ours 100%", "pair seeds"]
+RUN_COLUMNS = ["job", "env", "seed", "timesteps", "budget", "wall-clock (min)",
+               "final evaluation (es evaluate)", "best training evaluation", "machine"]
 PAIR_SEEDS_NOTE = ("'pair seeds': es.pair_seeds of the row's runs. The paper's code reset the "
                    "two members of a pair independently ('independent'); with 'shared' (common "
                    "random numbers) the ratio is not like-for-like with the paper's.")
@@ -226,16 +275,8 @@ def plot_curves(curves, out_dir: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
         for r in runs:
             ax.plot(r.timesteps_k, r.eval_k, lw=0.8, alpha=0.5, label=f"seed {r.seed}")
-        ax.plot(t_g, mean_g, lw=2.5, color="black", label=f"mean of {len(runs)} seeds")
-        for lv in paper.levels_for(env_id):
-            ax.axhline(lv.trpo_score, color="tab:red", lw=0.7, ls="--")
-            ax.plot([lv.trpo_timesteps], [lv.trpo_score], "v", color="tab:red")
-            ax.annotate(f"TRPO {lv.progress_pct}%", (lv.trpo_timesteps, lv.trpo_score),
-                        textcoords="offset points", xytext=(4, 4), fontsize=7, color="tab:red")
-        ax.set_xlabel("timesteps (agent steps, evaluation included)")
-        ax.set_ylabel("evaluation return (mean over episodes)")
+        _draw_group(ax, runs, t_g, mean_g, env_id, seeds=True)
         ax.set_title(f"{env_id}: job '{name}'")
-        ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower right")
         fig.tight_layout()
         for ext in ("png", "svg"):
@@ -244,6 +285,56 @@ def plot_curves(curves, out_dir: Path) -> list[Path]:
             fig.savefig(path)
             files.append(path)
         plt.close(fig)
+    return files
+
+
+def _draw_group(ax, runs, t_g, mean_g, env_id: str, seeds: bool) -> None:
+    """Seeds thin, their mean bold; each TRPO level as a dashed line with TRPO's timesteps
+    (red ▼) and the paper's ES timesteps (blue ●) marked on it."""
+    for r in runs if seeds else []:
+        ax.plot(r.timesteps_k, r.eval_k, lw=0.8, alpha=0.5, label=f"seed {r.seed}")
+    ax.plot(t_g, mean_g, lw=2.5 if seeds else 1.8, color="black",
+            label=f"mean of {len(runs)} seeds")
+    for k, lv in enumerate(paper.levels_for(env_id)):
+        ax.axhline(lv.trpo_score, color="tab:red", lw=0.7, ls="--")
+        ax.plot([lv.trpo_timesteps], [lv.trpo_score], "v", color="tab:red",
+                label="TRPO reaches the level" if k == 0 else None)
+        ax.plot([lv.es_timesteps], [lv.trpo_score], "o", color="tab:blue", ms=4,
+                label="paper's ES reaches it" if k == 0 else None)
+        ax.annotate(f"{lv.progress_pct}%", (lv.trpo_timesteps, lv.trpo_score),
+                    textcoords="offset points", xytext=(4, 4), fontsize=7, color="tab:red")
+    ax.set_xlabel("timesteps (agent steps, evaluation included)")
+    ax.set_ylabel("evaluation return")
+    ax.grid(alpha=0.3)
+
+
+def plot_grid(curves, out_dir: Path) -> list[Path]:
+    """All Table 1 environments in one 2 × 3 figure (for the README)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = [(key, c) for key, c in curves.items() if paper.levels_for(key[1])]
+    if not groups:
+        return []
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), dpi=100)
+    for ax in axes.ravel()[len(groups):]:
+        ax.axis("off")
+    for ax, ((_, env_id), (runs, t_g, mean_g)) in zip(axes.ravel(), groups, strict=False):
+        _draw_group(ax, runs, t_g, mean_g, env_id, seeds=True)
+        ax.set_title(f"{env_id} ({len(runs)} seeds)", fontsize=10)
+        ax.legend(fontsize=6, loc="lower right")
+    fig.suptitle("es on this machine: evaluation return against timesteps, with the levels of "
+                 "the paper's Table 1")
+    fig.tight_layout()
+    files = []
+    for ext in ("png", "svg"):
+        path = out_dir / "figures" / f"table1-grid.{ext}"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path)
+        files.append(path)
+    plt.close(fig)
     return files
 
 
@@ -260,11 +351,18 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
                          "progress.csv)")
     curves = curves_of(groups, warnings)
     detail, layout = table1(curves)
+    worse = worse_levels(layout)
+    worse_note = ([f"Levels where our ratio is above the paper's or not reached: "
+                   f"{', '.join(worse)}."] if worse else [])
     tables = [
         Table("Table 1 (detail, as the paper's Table 3): timesteps to reach TRPO's score",
               T1_COLUMNS, detail, [paper.PAPER_TIMESTEPS_NOTE, PAIR_SEEDS_NOTE]),
         Table("Table 1: ratio of ES timesteps to TRPO timesteps", T1_LAYOUT, layout,
-              [paper.PAPER_TIMESTEPS_NOTE, PAIR_SEEDS_NOTE]),
+              [paper.PAPER_TIMESTEPS_NOTE, PAIR_SEEDS_NOTE, *worse_note]),
+        Table("Table 1 runs: cost and results of each run", RUN_COLUMNS, runs_table(groups),
+              ["'final evaluation': evaluation.json, written by `es evaluate --checkpoint "
+               "RUN_DIR` (the newest checkpoint's θ); 'best training evaluation': the highest "
+               "eval_return_mean in progress.csv. Wall-clock time is summed across resumes."]),
         Table("Table 2: Atari final scores", T2_COLUMNS, table2(groups, warnings),
               [f"The paper's ES trained on {paper.PAPER_ATARI_FRAMES:,} frames per game (about "
                "1 hour on 720 CPUs); 'our training frames' is what each run here used. DQN and "
@@ -272,26 +370,36 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
     ]
     out_dir.mkdir(parents=True, exist_ok=True)
     files = []
-    for stem, parts in (("table1", tables[:2]), ("table2", tables[2:])):
+    for stem, parts in (("table1", tables[:3]), ("table2", tables[3:])):
         atomic_write(out_dir / f"{stem}.md", "\n".join(markdown(t) for t in parts).encode())
         atomic_write(out_dir / f"{stem}.csv", csv_text(parts[0]).encode())
         files += [out_dir / f"{stem}.md", out_dir / f"{stem}.csv"]
     if layout:
         atomic_write(out_dir / "table1_layout.csv", csv_text(tables[1]).encode())
-        files.append(out_dir / "table1_layout.csv")
-    figures = plot_curves(curves, out_dir)
+        atomic_write(out_dir / "table1_runs.csv", csv_text(tables[2]).encode())
+        files += [out_dir / "table1_layout.csv", out_dir / "table1_runs.csv"]
+    figures = plot_grid(curves, out_dir) + plot_curves(curves, out_dir)
     files += figures
     files.append(_index(out_dir, results_dir, figures, command, len(sum(groups.values(), []))))
     return Report(tables, files, warnings)
+
+
+def _portable(text: str) -> str:
+    """`text` with absolute paths made relative to the working directory, so shipped report
+    files hold no path of the machine they were made on."""
+    words = [os.path.relpath(w) if os.path.isabs(w) else w for w in text.split(" ")]
+    return " ".join(words)
 
 
 def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, n_runs: int):
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "# es report", "",
-        f"Made by `{command}` on {now} from {n_runs} runs below `{results_dir}`.", "",
+        f"Made by `{_portable(command)}` on {now} from {n_runs} runs below "
+        f"`{_portable(results_dir.as_posix())}`.", "",
         "- [Table 1](table1.md) ([CSV](table1.csv)): MuJoCo, ES timesteps to reach TRPO's score "
-        "at 25/50/75/100 % of its progress, against the paper's Table 3.",
+        "at 25/50/75/100 % of its progress, against the paper's Table 3, and what each run "
+        "cost ([runs CSV](table1_runs.csv)).",
         "- [Table 2](table2.md) ([CSV](table2.csv)): Atari final scores against the paper's "
         "Table 2 (from each run's `evaluation.json`, written by `es evaluate`).", "",
         "## Learning curves", "",

@@ -25,7 +25,8 @@ def read_csv(path: Path) -> list[dict]:
 def fake_run(root: Path, seed: int, evals: list[tuple[int, float]], env_id="InvertedPendulum-v5",
              name="ip", extra_rows=0) -> Path:
     """A run directory with the given (timesteps, eval return) rows, written as `es` writes them."""
-    spec = validate({"name": name, "seed": seed, "env": {"id": env_id}}, "synthetic")
+    spec = validate({"name": name, "seed": seed, "env": {"id": env_id},
+                     "budget": {"timesteps": 1}}, "synthetic")
     run = root / name / f"seed-{seed}"
     run.mkdir(parents=True)
     (run / "job.toml").write_text(to_toml(spec))
@@ -60,18 +61,24 @@ def test_mean_curve_and_crossings_are_hand_computed(tmp_path):
         assert by_level[level]["our ES timesteps"] == f"{ts:,.0f}"
         assert by_level[level]["our ratio"] == f"{ts / trpo:.2f}"
         assert by_level[level]["seeds"] == "2"
-    assert by_level["100%"]["our ES timesteps"] == "not reached (max 850.0 at 300,000 steps)"
+    assert by_level["100%"]["our ES timesteps"] == (
+        "not reached by 300,000 (max 850.0 at 300,000 steps)")
     assert by_level["100%"]["our ratio"] == "—"
     assert by_level["25%"]["paper ratio"] == "0.28" and by_level["25%"]["TRPO score"] == "276.59"
     layout = (tmp_path / "report" / "table1.md").read_text()
     assert "gymnasium v5" in layout and "| 0.28 | 0.52 | 0.78 | 0.88 | 0.65 |" in layout
+    # 25 %: 0.65 > 0.28, 50 % and 75 %: above too (hand-computed above), 100 %: not reached
+    assert ("Levels where our ratio is above the paper's or not reached: InvertedPendulum (ip) "
+            "25%, InvertedPendulum (ip) 50%") in layout and "InvertedPendulum (ip) 100%" in layout
+    assert "| independent |" in layout and "'pair seeds'" in layout
     assert not out.warnings
 
 
 def test_a_run_without_evaluation_rows_is_skipped_with_a_warning(tmp_path):
     fake_run(tmp_path, 0, [(100_000, 300.0), (200_000, 600.0)])
     run = tmp_path / "ip" / "seed-1"
-    spec = validate({"name": "ip", "seed": 1, "env": {"id": "InvertedPendulum-v5"}}, "x")
+    spec = validate({"name": "ip", "seed": 1, "env": {"id": "InvertedPendulum-v5"},
+                     "budget": {"timesteps": 1}}, "x")
     run.mkdir(parents=True)
     (run / "job.toml").write_text(to_toml(spec))
     log = ProgressLog(run / "progress.csv")
@@ -140,7 +147,15 @@ def test_a_real_tiny_run_through_es_report(tmp_path):
 
     pixels = matplotlib.image.imread(png)  # decodes
     assert pixels.shape[:2] == (540, 840) and np.ptp(pixels) > 0
-    assert "ip-InvertedPendulum-v5.png" in (out / "index.md").read_text()
+    index = (out / "index.md").read_text()
+    assert "ip-InvertedPendulum-v5.png" in index and "table1-grid.png" in index
+    assert matplotlib.image.imread(out / "figures" / "table1-grid.png").shape[:2] == (850, 1500)
+    runs = read_csv(out / "table1_runs.csv")
+    assert [r["seed"] for r in runs] == ["0", "1"] and runs[0]["machine"].endswith(" cores")
+    assert runs[0]["budget"] == "20,000" and runs[0]["final evaluation (es evaluate)"] == "—"
+    for f in out.rglob("*"):  # shipped files hold no path of this machine
+        if f.is_file():
+            assert str(tmp_path) not in f.read_text(errors="replace"), f
 
 
 def test_seeds_option_parses_ranges_and_lists():

@@ -122,7 +122,7 @@ def test_non_finite_rewards_and_observations_are_dropped_and_counted(tmp_path):
     assert p.returncode == 0, err
     run = tmp_path / "out" / "robust" / "seed-0"
     with open(run / "progress.csv") as f:
-        rows = list(csv.DictReader(f))
+        rows = [r for r in csv.DictReader(f) if r["iteration"] != "0"]  # row 0: θ0's evaluation
     assert sum(int(r["dropped_pairs"]) for r in rows) > 0
     assert "non-finite returns" in err
     ck = CheckpointStore(run / "checkpoints", 3).latest()

@@ -1,0 +1,79 @@
+"""Train, continue and evaluate the Table 1 runs: every job and seed, whatever is left.
+
+    python results/table1.py run [--out DIR]      # train / resume / evaluate what is missing
+    python results/table1.py status [--out DIR]   # how far each run is
+
+Seeds 0-5 were fixed before any run; the order is the cheap environments first (all six
+seeds), then Hopper and Walker2d seeds 0-2, then their seeds 3-5 as time allows. Each run is
+`es train jobs/<job>.toml --seed N`, continued with `es resume` (exact) when a session ended
+it, and evaluated with `es evaluate --checkpoint RUN_DIR --episodes 10` (evaluation.json)
+once its budget is spent. Safe to interrupt and run again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+ES = str(Path(sys.executable).with_name("es"))
+ORDER = [(job, seed) for job in ("inverted_pendulum", "swimmer", "half_cheetah",
+                                 "inverted_double_pendulum") for seed in range(6)]
+ORDER += [(job, seed) for seeds in (range(3), range(3, 6)) for seed in seeds
+          for job in ("hopper", "walker2d")]
+
+
+def progress(run: Path) -> tuple[int, int]:
+    """(timesteps done, budget) of a run directory."""
+    budget = tomllib.loads((run / "job.toml").read_text(encoding="utf-8"))["budget"]["timesteps"]
+    with open(run / "progress.csv", newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    return (int(rows[-1]["timesteps"]) if rows else 0), budget
+
+
+def run_all(out: Path) -> None:
+    for job, seed in ORDER:
+        name = tomllib.loads((ROOT / "jobs" / f"{job}.toml").read_text(encoding="utf-8"))["name"]
+        run = out / name / f"seed-{seed}"
+        log = run.parent / f"seed-{seed}.log"
+        if not (run / "job.toml").is_file():
+            args = [ES, "train", f"jobs/{job}.toml", "--seed", str(seed), "--out", str(out),
+                    "--quiet"]
+        elif progress(run)[0] < progress(run)[1]:
+            args = [ES, "resume", str(run), "--quiet"]
+        else:
+            args = None
+        if args is not None:
+            print(" ".join(["es", *args[1:]]), flush=True)
+            run.parent.mkdir(parents=True, exist_ok=True)
+            with open(log, "a", encoding="utf-8") as f:
+                subprocess.run(args, cwd=ROOT, check=True, stdout=f, stderr=subprocess.STDOUT)
+        if not (run / "evaluation.json").is_file():
+            args = [ES, "evaluate", "--checkpoint", str(run), "--episodes", "10"]
+            print(" ".join(["es", *args[1:]]), flush=True)
+            subprocess.run(args, cwd=ROOT, check=True)
+
+
+def status(out: Path) -> None:
+    for job, seed in ORDER:
+        name = tomllib.loads((ROOT / "jobs" / f"{job}.toml").read_text(encoding="utf-8"))["name"]
+        run = out / name / f"seed-{seed}"
+        if not (run / "progress.csv").is_file():
+            print(f"{name}/seed-{seed}: not started")
+            continue
+        done, budget = progress(run)
+        evaluated = "evaluated" if (run / "evaluation.json").is_file() else "not evaluated"
+        print(f"{name}/seed-{seed}: {done:,} / {budget:,} timesteps ({done / budget:.0%}), "
+              f"{evaluated}")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("what", choices=["run", "status"])
+    parser.add_argument("--out", type=Path, default=ROOT / "results")
+    a = parser.parse_args()
+    (run_all if a.what == "run" else status)(a.out.resolve())
