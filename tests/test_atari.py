@@ -132,6 +132,7 @@ def test_vbn_makes_a_random_network_take_more_distinct_actions():
     assert counts[True] >= 3 and counts[True] >= counts[False] + 2, counts
 
 
+@pytest.mark.slow
 def test_a_few_pong_iterations_then_evaluate(tmp_path):
     tiny = ["--set", "es.population=2", "--set", "es.episode_cap=100",
             "--set", "budget.iterations=2", "--set", "eval.every=2", "--set", "eval.episodes=1",

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = [pytest.mark.bench, pytest.mark.slow]
+
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 
 

@@ -56,21 +56,28 @@ def test_altered_or_truncated_file_is_detected_and_skipped(tmp_path):
 
 
 class _Boom:
+    """Unpickling it creates the file `target`: proof that loading ran code."""
+
+    def __init__(self, target):
+        self.target = str(target)
+
     def __reduce__(self):
-        return (open, ("/tmp/escli-pwned", "w"))
+        return (open, (self.target, "w"))
 
 
 def test_pickled_object_is_rejected_without_running_it(tmp_path):
+    pwned = tmp_path / "escli-pwned"
     path = tmp_path / "ckpt-00000009.npz"
-    np.savez(path, theta_d=np.array([_Boom()], dtype=object), meta=np.zeros(3, np.uint8))
+    np.savez(path, theta_d=np.array([_Boom(pwned)], dtype=object), meta=np.zeros(3, np.uint8))
     with pytest.raises(CheckpointError):
         checkpoint.load(path)
     bare = tmp_path / "bare.npz"
-    bare.write_bytes(pickle.dumps(_Boom()))
+    bare.write_bytes(pickle.dumps(_Boom(pwned)))
     with pytest.raises(CheckpointError):
         checkpoint.load(bare)
-    import os
-    assert not os.path.exists("/tmp/escli-pwned")
+    assert not pwned.exists()
+    pickle.loads(bare.read_bytes())  # the payload is live: unpickling does create the file
+    assert pwned.exists()
 
 
 def test_failed_write_leaves_the_previous_file(tmp_path, monkeypatch):

@@ -10,12 +10,15 @@ from pathlib import Path
 import pytest
 from conftest import ES, tiny_job_text
 
+pytestmark = [pytest.mark.slow]
+
 TINY = tiny_job_text(extra="[eval]\nevery = 2\nepisodes = 2\n[checkpoint]\nevery = 2\n")
 
 
-def es(*args, timeout=120):
+def es(*args, timeout=120, env_columns=None):
+    env = {**os.environ, "COLUMNS": str(env_columns)} if env_columns else None
     return subprocess.run([*ES, *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout)
+                          timeout=timeout, env=env)
 
 
 @pytest.fixture
@@ -25,13 +28,23 @@ def job(tmp_path):
     return p
 
 
-@pytest.mark.parametrize("command", [[], ["train"], ["resume"], ["evaluate"]])
+@pytest.mark.parametrize("command", [["train"], ["resume"], ["evaluate"], ["report"]])
 def test_help_explains_every_option(command):
-    r = es(*command, "--help")
+    """Every option of every command has a help text: typer's rich panel gives each option
+    a row `│ --name  TYPE  help… │`, and an option without help has nothing after its type."""
+    from typer.main import get_command
+
+    from escli.cli import app
+
+    click_command = get_command(app).commands[command[0]]
+    options = [p for p in click_command.params if p.param_type_name == "option"]
+    assert options and all(p.help for p in options), [p.name for p in options if not p.help]
+    r = es(*command, "--help", env_columns=200)
     assert r.returncode == 0
-    for line in r.stdout.splitlines():
-        if line.strip().startswith("│ --") and "--help" not in line:
-            assert len(line.split("  ")) > 2 or line.strip().endswith("│"), line
+    for p in options:
+        flag = p.opts[0]
+        row = next(line for line in r.stdout.splitlines() if f" {flag} " in line)
+        assert p.help.split()[0] in row, (flag, row)
 
 
 def test_train_evaluate_resume(tmp_path, job):
@@ -122,11 +135,12 @@ def test_sigint_writes_a_checkpoint_and_says_how_to_resume(tmp_path, job):
     job.write_text(long_job)
     p = subprocess.Popen([*ES, "train", job, "--out", tmp_path, "--quiet"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline:
+    deadline, seen = time.time() + 60, False
+    while time.time() < deadline and not seen:
         line = p.stdout.readline()
-        if line.startswith("iter 5 "):
-            break
+        seen = line.startswith("iter 5 ")
+        assert line or p.poll() is None, p.stderr.read()
+    assert seen, "training never reached iteration 5"
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130, err

@@ -181,3 +181,17 @@ def test_adaptive_cap_can_shrink_and_env_cap_is_none():
     assert _cap_after(spec, [[100, 100], [10, 20]]) == [None, None]
     spec = ESSpec(population=1, noise_table_size=1000, episode_cap=77)
     assert _cap_after(spec, [[77, 77], [10, 20]]) == [77, 77]
+
+
+def test_estimate_gradient_across_column_blocks_and_row_batches():
+    """dim > GRAD_COLUMNS and n > GRAD_ROWS: every block and batch boundary is crossed."""
+    dim, n = 2 * es.GRAD_COLUMNS + 123, 2 * es.GRAD_ROWS + 5
+    noise = NoiseTable.local(seed=4, size=dim + 5000)
+    rng = np.random.default_rng(0)
+    idx_n = rng.integers(0, 5000, size=n)
+    w_n = rng.standard_normal(n).astype(np.float32)
+    got = es.estimate_gradient(w_n, idx_n, noise, dim)
+    want = sum(np.float64(w) * noise.get(int(i), dim).astype(np.float64)
+               for w, i in zip(w_n, idx_n, strict=True))
+    assert got.dtype == np.float32 and got.shape == (dim,)
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4)

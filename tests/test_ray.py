@@ -15,6 +15,8 @@ from escli.checkpoint import CheckpointStore  # noqa: E402
 from escli.spec import with_changes  # noqa: E402
 from escli.train import resume_run, run_dir_for, start_run  # noqa: E402
 
+pytestmark = [pytest.mark.ray, pytest.mark.slow]
+
 TINY = tiny_job_text(budget="timesteps = 0\niterations = 2", workers=2)
 
 

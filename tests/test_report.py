@@ -128,6 +128,7 @@ def test_reference_data_in_the_package_matches_the_shared_csvs():
         SHARED / "table2.csv").read_bytes()
 
 
+@pytest.mark.slow
 def test_a_real_tiny_run_through_es_report(tmp_path):
     job = tmp_path / "ip.toml"
     job.write_text('name = "ip"\n[env]\nid = "InvertedPendulum-v5"\n[es]\npopulation = 10\n'

@@ -8,11 +8,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from conftest import ES, RecordingReporter, small_spec
 
 from escli import checkpoint
 from escli.checkpoint import CheckpointStore
 from escli.train import run_dir_for, start_run
+
+pytestmark = [pytest.mark.slow]
 
 HERE = Path(__file__).resolve().parent
 
@@ -192,12 +195,14 @@ def test_evaluate_refuses_a_checkpoint_that_does_not_fit_its_spec(tmp_path, repo
 def test_disk_full_during_a_checkpoint_keeps_the_previous_one(tmp_path, reporter, monkeypatch):
     spec = small_spec(budget={"iterations": 6}, workers={"backend": "serial"},
                       checkpoint={"every": 2, "keep": 5})
-    real_fsync, calls = os.fsync, []
+    real_fsync, written = os.fsync, []
 
-    def fsync(fd):
-        calls.append(fd)
-        if len(calls) > 8:  # a few checkpoints succeed, then the disk is full
-            raise OSError(28, "No space left on device")
+    def fsync(fd):  # counts checkpoint files only, not every fsync in the process
+        name = os.readlink(f"/proc/self/fd/{fd}")
+        if ".ckpt-" in name and ".tmp-" in name:
+            written.append(name)
+            if len(written) > 2:  # two checkpoints succeed, then the disk is full
+                raise OSError(28, "No space left on device")
         real_fsync(fd)
 
     monkeypatch.setattr(checkpoint.os, "fsync", fsync)
@@ -208,6 +213,9 @@ def test_disk_full_during_a_checkpoint_keeps_the_previous_one(tmp_path, reporter
         start_run(spec, tmp_path / "full", reporter)
     monkeypatch.setattr(checkpoint.os, "fsync", real_fsync)
     run = run_dir_for(spec, tmp_path / "full")
+    assert len(written) == 3  # iterations 0 and 2 written, the one at 4 hit the full disk
+    assert [p.name for p in CheckpointStore(run / "checkpoints", 5).periodic()] == [
+        "ckpt-00000000.npz", "ckpt-00000002.npz"]
     from escli.train import resume_run
     resume_run(run, RecordingReporter())
     start_run(spec, tmp_path / "clean", RecordingReporter())

@@ -103,6 +103,7 @@ def test_categorical_policy_on_a_discrete_env(tmp_path, reporter):
     assert summary.iterations == 4 and np.isfinite(reporter.rows[-1]["return_mean"])
 
 
+@pytest.mark.slow
 def test_inverted_pendulum_learns_within_a_step_budget(tmp_path, reporter):
     """A small ES solves InvertedPendulum-v5 (eval return ≥ 950) within 500k timesteps."""
     spec = small_spec(
@@ -118,8 +119,7 @@ def test_inverted_pendulum_learns_within_a_step_budget(tmp_path, reporter):
 def test_pipeline_depth_drops_to_one_for_the_last_tasks():
     from escli.backends.base import PIPELINE, pipeline_depth
 
-    assert PIPELINE == 2
-    assert pipeline_depth(10, 2) == 2 and pipeline_depth(3, 2) == 2
+    assert pipeline_depth(10, 2) == PIPELINE and pipeline_depth(3, 2) == PIPELINE
     assert pipeline_depth(2, 2) == 1 and pipeline_depth(1, 2) == 1 and pipeline_depth(0, 4) == 1
 
 
