@@ -9,7 +9,6 @@ previous checkpoint untouched.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import hashlib
 import io
@@ -28,6 +27,7 @@ from escli.errors import CheckpointError
 from escli.es import ESState
 from escli.obstat import ObStat
 from escli.optim import OptState
+from escli.rundir import atomic_write
 
 FORMAT = "escli-checkpoint-1"
 _NAME = re.compile(r"^ckpt-(\d{8})\.npz$")
@@ -58,7 +58,6 @@ def software() -> dict[str, Any]:
     """The versions that determine θ (python and the packages whose numbers feed it) and the
     machine it was made on, recorded in every checkpoint."""
     import importlib.metadata as md
-    import os
     import platform
 
     versions: dict[str, Any] = {"python": platform.python_version()}
@@ -124,26 +123,6 @@ def encode(state: ESState, counters: dict[str, Any], spec_toml: str,
     buf = io.BytesIO()
     np.savez(buf, meta=np.frombuffer(meta_bytes, dtype=np.uint8), **arrays)
     return buf.getvalue()
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write `data` to `path` so that readers see the old file or the whole new one."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
 
 
 def load(path: Path) -> Checkpoint:

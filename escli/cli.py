@@ -154,7 +154,9 @@ def evaluate(
 
     result = ev.evaluate(checkpoint, episodes, seed,
                          warn=lambda m: _err.print(Text(f"warning: {m}", style="yellow")))
-    run_dir = ev.run_dir_of(result.checkpoint) if checkpoint.is_dir() or save else None
+    from escli.rundir import run_dir_of
+
+    run_dir = run_dir_of(result.checkpoint) if checkpoint.is_dir() or save else None
     if run_dir is not None:
         ev.save(result, run_dir)
     elif save:

@@ -8,14 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
-from escli.checkpoint import Checkpoint, CheckpointStore, atomic_write, load
+from escli import rundir
+from escli.checkpoint import Checkpoint, CheckpointStore, load
 from escli.envs import make_rollout_env
 from escli.errors import CheckpointError, UsageError
 from escli.policies import make_policy
 from escli.rollouts import rollout
 from escli.spec import from_toml
-
-EVALUATION_FILE = "evaluation.json"
 
 
 @dataclass(frozen=True)
@@ -58,7 +57,7 @@ def find_checkpoint(path: Path, warn=lambda msg: None) -> Checkpoint:
     """A checkpoint file, or a run directory's newest valid checkpoint."""
     path = Path(path)
     if path.is_dir():
-        directory = path / "checkpoints" if (path / "checkpoints").is_dir() else path
+        directory = rundir.checkpoint_dir(path) if rundir.checkpoint_dir(path).is_dir() else path
         return CheckpointStore(directory, keep=1).latest(warn)
     if not path.exists():  # a path the user typed: a usage error (2), as every other one
         raise UsageError(f"--checkpoint {path}: no such checkpoint file or run directory")
@@ -93,13 +92,7 @@ def evaluate(path: Path, episodes: int, seed: int = 0, warn=lambda msg: None) ->
 
 def save(evaluation: Evaluation, run_dir: Path) -> Path:
     """Write `RUN_DIR/evaluation.json` (read by `es report`), atomically."""
-    path = Path(run_dir) / EVALUATION_FILE
+    path = rundir.evaluation_file(run_dir)
     record = evaluation.as_dict(relative_to=run_dir)
-    atomic_write(path, (json.dumps(record, indent=2) + "\n").encode())
+    rundir.atomic_write(path, (json.dumps(record, indent=2) + "\n").encode())
     return path
-
-
-def run_dir_of(checkpoint_path: Path) -> Path | None:
-    """The run directory a checkpoint file belongs to, if it is inside one."""
-    parent = Path(checkpoint_path).resolve().parent
-    return parent.parent if parent.name == "checkpoints" and (parent.parent / "job.toml").is_file() else None

@@ -21,10 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from escli import paper
-from escli.checkpoint import atomic_write
+from escli import paper, rundir
 from escli.errors import UsageError
-from escli.evaluate import EVALUATION_FILE
+from escli.rundir import atomic_write
 from escli.spec import from_toml
 
 
@@ -61,13 +60,14 @@ class Report:
 
 
 def load_run(run_dir: Path) -> Run:
-    spec = from_toml((run_dir / "job.toml").read_text(encoding="utf-8"), run_dir / "job.toml")
-    with open(run_dir / "progress.csv", newline="", encoding="utf-8") as f:
+    job = rundir.job_file(run_dir)
+    spec = from_toml(job.read_text(encoding="utf-8"), job)
+    with open(rundir.progress_file(run_dir), newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     evals = [r for r in rows if r.get("eval_return_mean")]
     evaluation = None
-    if (run_dir / EVALUATION_FILE).is_file():
-        evaluation = json.loads((run_dir / EVALUATION_FILE).read_text(encoding="utf-8"))
+    if rundir.evaluation_file(run_dir).is_file():
+        evaluation = json.loads(rundir.evaluation_file(run_dir).read_text(encoding="utf-8"))
     last = rows[-1] if rows else {"timesteps": "0", "time_s": "0"}
     return Run(run_dir, spec.name, spec.env.id, spec.seed,
                np.array([float(r["timesteps"]) for r in evals]),
@@ -79,10 +79,7 @@ def load_run(run_dir: Path) -> Run:
 def find_runs(results_dir: Path, warnings: list[str]) -> list[Run]:
     """Every run below `results_dir` (a directory with job.toml and progress.csv)."""
     runs = []
-    for job in sorted(Path(results_dir).rglob("job.toml")):
-        run_dir = job.parent
-        if not (run_dir / "progress.csv").is_file():
-            continue
+    for run_dir in rundir.find_runs(results_dir):
         try:
             runs.append(load_run(run_dir))
         except (OSError, ValueError, KeyError) as e:
@@ -200,7 +197,7 @@ def _cores(run_dir: Path) -> str:
     from escli.checkpoint import CheckpointError, CheckpointStore
 
     try:
-        ckpt = CheckpointStore(run_dir / "checkpoints", keep=1).latest()
+        ckpt = CheckpointStore(rundir.checkpoint_dir(run_dir), keep=1).latest()
     except CheckpointError:
         return "—"
     machine = (ckpt.software or {}).get("machine") or {}

@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from escli.checkpoint import atomic_write
+from escli.rundir import atomic_write
 
 COLUMNS = (
     "iteration", "timesteps", "frames", "episodes", "time_s",

@@ -17,9 +17,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from escli import es
+from escli import es, rundir
 from escli.backends import Backend, RolloutConfig, default_workers, make_backend
-from escli.checkpoint import CheckpointStore, atomic_write, version_changes
+from escli.checkpoint import CheckpointStore, version_changes
 from escli.envs import make_env
 from escli.errors import EsError, Interrupted, SpecError, UsageError, WorkerError
 from escli.interrupts import Signalled, StopSignals, disk_errors
@@ -28,7 +28,6 @@ from escli.runlog import COLUMNS, ProgressLog
 from escli.spec import JobSpec, apply_override, from_toml, to_toml, validate, with_changes
 
 STREAM_INIT, STREAM_REFERENCE = 2, 3
-JOB_FILE, PROGRESS_FILE, CHECKPOINT_DIR = "job.toml", "progress.csv", "checkpoints"
 
 
 @dataclass
@@ -69,7 +68,7 @@ class Reporter(Protocol):
 
 
 def run_dir_for(spec: JobSpec, out_root: Path) -> Path:
-    return Path(out_root) / spec.name / f"seed-{spec.seed}"
+    return rundir.run_dir_for(spec.name, spec.seed, out_root)
 
 
 def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | None = None):
@@ -81,8 +80,8 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
                                policy.obs_dim)
     with _backend(spec, cfg, policy, workers) as backend:
         run_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write(run_dir / JOB_FILE, to_toml(spec).encode())
-        ProgressLog(run_dir / PROGRESS_FILE).create()
+        rundir.atomic_write(rundir.job_file(run_dir), to_toml(spec).encode())
+        ProgressLog(rundir.progress_file(run_dir)).create()
         trainer = Trainer(spec, run_dir, backend, state, Counters(timesteps=ref_steps), reporter,
                           _policy_arrays(cfg))
         reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers, None))
@@ -96,9 +95,9 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
     `--set`-style `overrides` (e.g. another backend), which are written to its job.toml."""
     _check_workers(workers)
     run_dir = Path(run_dir)
-    job = run_dir / JOB_FILE
+    job = rundir.job_file(run_dir)
     if not job.is_file():
-        raise UsageError(f"{run_dir}: not a run directory (no {JOB_FILE}); "
+        raise UsageError(f"{run_dir}: not a run directory (no {job.name}); "
                          "start one with `es train JOB`")
     spec = from_toml(job.read_text(encoding="utf-8"), job)
     if overrides:
@@ -109,7 +108,7 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
     budget = {k: v for k, v in (("timesteps", timesteps), ("iterations", iterations)) if v is not None}
     if budget:
         spec = with_changes(spec, budget=budget)
-    store = CheckpointStore(run_dir / CHECKPOINT_DIR, spec.checkpoint.keep)
+    store = CheckpointStore(rundir.checkpoint_dir(run_dir), spec.checkpoint.keep)
     ckpt = store.latest(warn=reporter.warn)
     changed = version_changes(ckpt.software)
     if changed:
@@ -120,8 +119,8 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
         raise SpecError(f"{ckpt.path}: θ has {ckpt.state.theta_d.size} parameters but "
                         f"{job} describes a policy with {policy.num_params}")
     with _backend(spec, cfg, policy, workers) as backend:
-        atomic_write(job, to_toml(spec).encode())
-        log = ProgressLog(run_dir / PROGRESS_FILE)
+        rundir.atomic_write(job, to_toml(spec).encode())
+        log = ProgressLog(rundir.progress_file(run_dir))
         log.truncate_after(ckpt.state.iteration)
         trainer = Trainer(spec, run_dir, backend, ckpt.state, Counters(**ckpt.counters), reporter,
                           _policy_arrays(cfg))
@@ -133,7 +132,7 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
 def check_new_run(spec: JobSpec, out_root: Path) -> Path:
     """The run directory for a new run; an error if a run is there or it cannot be made."""
     run_dir = run_dir_for(spec, out_root)
-    if (run_dir / JOB_FILE).exists() or (run_dir / CHECKPOINT_DIR).exists():
+    if rundir.holds_a_run(run_dir):
         raise UsageError(f"{run_dir}: a run already exists here; continue it with "
                          f"`es resume {run_dir}` or choose another --out/--seed")
     _check_writable(run_dir)
@@ -204,8 +203,8 @@ class Trainer:
         self.spec, self.run_dir, self.backend, self.reporter = spec, run_dir, backend, reporter
         self.policy_arrays = policy_arrays
         self.state, self.counters = state, counters
-        self.log = ProgressLog(run_dir / PROGRESS_FILE)
-        self.store = CheckpointStore(run_dir / CHECKPOINT_DIR, spec.checkpoint.keep)
+        self.log = ProgressLog(rundir.progress_file(run_dir))
+        self.store = CheckpointStore(rundir.checkpoint_dir(run_dir), spec.checkpoint.keep)
         self.spec_toml = to_toml(spec)
         self._saved_at = state.iteration
         self._clock = time.monotonic() - counters.time_s

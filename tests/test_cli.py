@@ -148,3 +148,15 @@ def test_sigint_writes_a_checkpoint_and_says_how_to_resume(tmp_path, job):
     assert f"es resume {run}" in err
     r = es("resume", run, "--timesteps", "1", "--quiet")  # budget reached at once
     assert r.returncode == 0, r.stderr
+
+
+def test_python_dash_m_escli_and_one_version():
+    import importlib.metadata
+    import sys
+
+    from escli import __version__
+
+    r = subprocess.run([sys.executable, "-m", "escli", "--version"], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == f"es {__version__}"
+    assert importlib.metadata.version("escli") == __version__

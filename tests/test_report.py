@@ -176,3 +176,12 @@ def test_seeds_that_do_not_overlap_give_a_warning_not_a_crash(tmp_path):
     out = report.build(tmp_path)
     assert any("do not overlap" in w for w in out.warnings)
     assert read_csv(tmp_path / "report" / "table1.csv") == []
+
+
+def test_report_does_not_import_the_environments():
+    """`es report` needs file names from rundir, not gymnasium (a slow import)."""
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", "import sys, escli.report; "
+                        "assert 'gymnasium' not in sys.modules"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
