@@ -16,11 +16,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import print_table, save, timed  # noqa: E402
 
-from escli.convnet import CNNPolicy, collect_reference_batch  # noqa: E402
-from escli.envs import make_env  # noqa: E402
+from escli.envs import (
+    collect_reference_batch,  # noqa: E402
+    make_env,  # noqa: E402
+)
 from escli.es import estimate_gradient  # noqa: E402
 from escli.noise import NoiseTable  # noqa: E402
 from escli.policies import make_head  # noqa: E402
+from escli.policies.cnn import CNNPolicy  # noqa: E402
 from escli.spec import EnvSpec, PolicySpec  # noqa: E402
 
 

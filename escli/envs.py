@@ -6,6 +6,7 @@ import difflib
 import importlib
 
 import gymnasium as gym
+import numpy as np
 from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
 from escli.errors import SpecError
@@ -108,3 +109,21 @@ def make_rollout_env(spec: EnvSpec) -> tuple[gym.Env, int | None]:
     while isinstance(env, _PASS_THROUGH):
         env = env.env
     return env, limit
+
+
+def collect_reference_batch(env, size: int, prob: float, rng: np.random.Generator):
+    """The VBN reference batch: `size` observations of an Atari environment under uniformly
+    random actions, each kept with probability `prob`.
+
+    Returns (batch, steps taken). Seeded by `rng`, so the batch is a function of the run seed.
+    """
+    kept, steps = [], 0
+    obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
+    while len(kept) < size:
+        if rng.random() < prob:
+            kept.append(np.asarray(obs, np.float32))
+        obs, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
+        steps += 1
+        if terminated or truncated:
+            obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
+    return np.stack(kept), steps

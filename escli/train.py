@@ -20,7 +20,7 @@ import numpy as np
 from escli import es, rundir
 from escli.backends import Backend, RolloutConfig, default_workers, make_backend
 from escli.checkpoint import CheckpointStore, version_changes
-from escli.envs import make_env
+from escli.envs import collect_reference_batch, make_env
 from escli.errors import EsError, Interrupted, SpecError, UsageError, WorkerError
 from escli.interrupts import Signalled, StopSignals, disk_errors
 from escli.policies import make_policy
@@ -146,8 +146,6 @@ def _build(spec: JobSpec, reference_batch: np.ndarray | None = None):
     steps = 0
     try:
         if spec.policy.needs_reference_batch and reference_batch is None:
-            from escli.convnet import collect_reference_batch
-
             rng = es.iteration_rng(spec.seed, 0, STREAM_REFERENCE)
             reference_batch, steps = collect_reference_batch(
                 env, spec.policy.vbn_batch, spec.policy.vbn_ref_prob, rng)

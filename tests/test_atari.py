@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from conftest import ES
 
-from escli.convnet import CNNPolicy, _Layer, collect_reference_batch, im2col
-from escli.envs import make_env
+from escli.envs import collect_reference_batch, make_env
 from escli.policies import make_head
+from escli.policies.cnn import CNNPolicy, _Layer, im2col
 from escli.spec import EnvSpec, PolicySpec
 
 REPO = Path(__file__).resolve().parents[1]

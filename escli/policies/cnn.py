@@ -19,7 +19,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from escli.policies import ActionHead
+from escli.policies.heads import ActionHead
+from escli.policies.init import normc
 
 # (conv layers as (channels, kernel, stride), dense units)
 ARCHITECTURES = {
@@ -113,8 +114,6 @@ class CNNPolicy:
 
     def init_theta(self, rng: np.random.Generator) -> np.ndarray:
         """Column-normalised Gaussian weights (norm 1.0; output layer 0.01), γ = 1, β = b = 0."""
-        from escli.policies import normc
-
         parts = []
         for layer in self.layers:
             std = 0.01 if layer.last else 1.0
@@ -152,20 +151,3 @@ class CNNPolicy:
     def act(self, obs) -> int:
         x = np.asarray(obs, np.float32).transpose(1, 2, 0)[None]
         return self.head(self.logits(x)[0])
-
-
-def collect_reference_batch(env, size: int, prob: float, rng: np.random.Generator):
-    """`size` observations from uniformly random actions, each kept with probability `prob`.
-
-    Returns (batch, steps taken). Seeded by `rng`, so the batch is a function of the run seed.
-    """
-    kept, steps = [], 0
-    obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
-    while len(kept) < size:
-        if rng.random() < prob:
-            kept.append(np.asarray(obs, np.float32))
-        obs, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
-        steps += 1
-        if terminated or truncated:
-            obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
-    return np.stack(kept), steps

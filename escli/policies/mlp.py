@@ -1,20 +1,17 @@
-"""Policies over a flat float32 θ: layers read θ in place, so perturbing θ perturbs the net.
+"""The MuJoCo policy: an MLP over a flat float32 θ, read in place.
 
-Layout of θ for an MLP: for each layer, its weight matrix (in, out) row-major, then its bias
-(out,). Observations are normalised inside the policy with the run's running statistics and
-clipped to ±5, as in the paper's code.
+Layout of θ: for each layer, its weight matrix (in, out) row-major, then its bias (out,).
+Observations are normalised inside the policy with the run's running statistics and clipped to
+±5, as in the paper's code.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-import gymnasium as gym
 import numpy as np
 
-from escli.errors import SpecError
 from escli.obstat import CLIP
-from escli.spec import PolicySpec
+from escli.policies.heads import ActionHead
+from escli.policies.init import normc
 
 
 def _elu(v: np.ndarray, out: np.ndarray) -> None:
@@ -27,59 +24,6 @@ ACTIVATIONS = {
     "relu": lambda v, out: np.maximum(v, 0.0, out=out),
     "elu": _elu,
 }
-
-
-def normc(rng: np.random.Generator, shape: tuple[int, int], std: float) -> np.ndarray:
-    """Gaussian weights (in, out), each output unit's column rescaled to norm `std`."""
-    w = rng.standard_normal(shape)
-    w *= std / np.sqrt(np.square(w).sum(axis=0, keepdims=True))
-    return w.astype(np.float32)
-
-
-@dataclass(frozen=True)
-class ActionHead:
-    """Maps the network's output vector to an environment action.
-
-    kind: "continuous" (one output per dimension, clipped to bounds), "bins" (`bins` outputs
-    per dimension; argmax picks one of `bins` evenly spaced values), "categorical" (one output
-    per discrete action; argmax).
-    """
-
-    kind: str
-    low_a: np.ndarray
-    high_a: np.ndarray
-    bins: int
-    n_actions: int = 0
-
-    @property
-    def out_dim(self) -> int:
-        if self.kind == "categorical":
-            return self.n_actions
-        return self.low_a.size * (self.bins if self.kind == "bins" else 1)
-
-    def __call__(self, y: np.ndarray):
-        if self.kind == "continuous":  # two ufuncs: half the cost of np.clip on tiny arrays
-            return np.minimum(np.maximum(y, self.low_a, out=y), self.high_a, out=y)
-        if self.kind == "bins":
-            k_a = y.reshape(self.low_a.size, self.bins).argmax(axis=1)
-            return self.low_a + k_a * ((self.high_a - self.low_a) / (self.bins - 1))
-        return int(y.argmax())
-
-
-def make_head(space: gym.Space, spec: PolicySpec) -> ActionHead:
-    """The action head for `space`; a mismatch is a spec error naming `policy.action`."""
-    if spec.action == "categorical":
-        if not isinstance(space, gym.spaces.Discrete):
-            raise SpecError(f"policy.action: 'categorical' needs a Discrete action space, not {space}")
-        empty = np.zeros(0, np.float32)
-        return ActionHead("categorical", empty, empty, 0, int(space.n))
-    if not isinstance(space, gym.spaces.Box):
-        raise SpecError(f"policy.action: '{spec.action}' needs a Box action space, not {space}; "
-                        "use 'categorical'")
-    low_a, high_a = space.low.astype(np.float32).ravel(), space.high.astype(np.float32).ravel()
-    if spec.action == "bins" and not (np.isfinite(low_a).all() and np.isfinite(high_a).all()):
-        raise SpecError("policy.action: 'bins' needs finite action bounds")
-    return ActionHead(spec.action, low_a, high_a, spec.bins)
 
 
 class MLPPolicy:
@@ -157,21 +101,3 @@ class MLPPolicy:
             f(dot(x, w), out)
             x = nxt
         return self.head(dot(x, self._out_w))
-
-
-def make_policy(spec: PolicySpec, observation_space: gym.Space, action_space: gym.Space,
-                reference_batch: np.ndarray | None = None):
-    """The policy the spec describes, for these spaces (a CNN with VBN needs its batch)."""
-    if spec.kind == "cnn":
-        from escli.convnet import CNNPolicy
-
-        if not isinstance(observation_space, gym.spaces.Box) or len(observation_space.shape) != 3:
-            raise SpecError(f"policy.kind: 'cnn' needs stacked frames (C, H, W), not "
-                            f"{observation_space}; use an ALE/ environment")
-        return CNNPolicy(observation_space.shape, make_head(action_space, spec), spec.network,
-                         spec.vbn, reference_batch)
-    if not isinstance(observation_space, gym.spaces.Box) or len(observation_space.shape) != 1:
-        raise SpecError(f"policy.kind: 'mlp' needs a flat Box observation space, "
-                        f"not {observation_space}")
-    head = make_head(action_space, spec)
-    return MLPPolicy(observation_space.shape[0], head, list(spec.hidden), spec.activation)
