@@ -4,7 +4,7 @@ import warnings
 
 import numpy as np
 
-from escli.backends.base import ParamBlock, RolloutConfig, RolloutWorker
+from escli.backends.base import PairTask, ParamBlock, RolloutConfig, RolloutWorker
 from escli.noise import NoiseTable
 from escli.spec import EnvSpec, PolicySpec
 
@@ -28,14 +28,15 @@ def test_a_pair_task_records_both_members_when_both_are_flagged():
     worker = RolloutWorker(cfg, noise, params)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no RuntimeWarning on an unwritten block
-        both = worker.run(("pair", 5, (1, 2), (True, True), 20))
-        plus = worker.run(("pair", 5, (1, 2), (True, False), 20))
-        minus = worker.run(("pair", 5, (1, 2), (False, True), 20))
-        none = worker.run(("pair", 5, (1, 2), (False, False), 20))
+        both = worker.run(PairTask(5, (1, 2), (True, True), 20))
+        plus = worker.run(PairTask(5, (1, 2), (True, False), 20))
+        minus = worker.run(PairTask(5, (1, 2), (False, True), 20))
+        none = worker.run(PairTask(5, (1, 2), (False, False), 20))
     assert both[:4] == plus[:4] == minus[:4] == none[:4]  # recording never changes an episode
-    assert both[6] == both[2] + both[3] and plus[6] == plus[2] and minus[6] == minus[3]
-    np.testing.assert_allclose(both[4], plus[4] + minus[4])
-    assert none[4] is None and none[6] == 0
+    assert both.obs_count == both.len_pos + both.len_neg
+    assert plus.obs_count == plus.len_pos and minus.obs_count == minus.len_neg
+    np.testing.assert_allclose(both.obs_sum_o, plus.obs_sum_o + minus.obs_sum_o)
+    assert none.obs_sum_o is None and none.obs_count == 0
     worker.close()
 
 

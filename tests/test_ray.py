@@ -73,7 +73,7 @@ def test_a_killed_actor_is_replaced_and_theta_is_unchanged(tmp_path, cluster):
     spec = small_spec(budget={"iterations": 5}, workers={"backend": "ray", "count": 2})
     reporter = KillAnActor()
     start_run(spec, tmp_path / "killed", reporter)
-    assert any("Ray rollout actor" in w and "replaced" in w for w in reporter.warnings)
+    assert any("Ray rollout actor" in w and "restarted" in w for w in reporter.warnings)
     start_run(with_changes(spec, workers={"backend": "serial"}), tmp_path / "calm",
               RecordingReporter())
     assert theta(spec, tmp_path / "killed").tobytes() == theta(spec, tmp_path / "calm").tobytes()

@@ -117,7 +117,7 @@ def test_inverted_pendulum_learns_within_a_step_budget(tmp_path, reporter):
 
 
 def test_pipeline_depth_drops_to_one_for_the_last_tasks():
-    from escli.backends.base import PIPELINE, pipeline_depth
+    from escli.backends.scheduler import PIPELINE, pipeline_depth
 
     assert pipeline_depth(10, 2) == PIPELINE and pipeline_depth(3, 2) == PIPELINE
     assert pipeline_depth(2, 2) == 1 and pipeline_depth(1, 2) == 1 and pipeline_depth(0, 4) == 1

@@ -1,9 +1,10 @@
-"""The backend interface and the task executor every backend runs.
+"""The backend interface, the tasks, and the task executor every worker runs.
 
 A backend is given θ and the observation statistics once per call, then a list of small
-tasks; each task names a noise index and a seed, never a vector, and comes back as a few
+tasks; each task names a noise index and seeds, never a vector, and comes back as a few
 scalars (plus observation sums for the rare flagged rollout). Results are placed by task
-index, so the order in which workers finish never changes the outcome.
+index, so the order in which workers finish never changes the outcome. Multi-worker backends
+hand their tasks to `scheduler.Scheduler`.
 """
 
 from __future__ import annotations
@@ -11,20 +12,48 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from multiprocessing import shared_memory
+from typing import NamedTuple
 
 import numpy as np
 
+from escli.backends.scheduler import Scheduler
 from escli.envs import make_rollout_env
-from escli.errors import WorkerError
 from escli.es import Ask, Tell
 from escli.noise import NoiseTable, attach_shm
 from escli.policies import make_policy
 from escli.rollouts import rollout
 from escli.spec import EnvSpec, PolicySpec
 
-# Task tuples (cheap to send): ("pair", noise_idx, (seed+, seed−), (collect+, collect−), max_steps)
-#                              ("eval", env_seed, max_steps)
-# Pair results: (return+, return−, length+, length−, obs_sum_o | None, obs_sumsq_o | None, obs_count)
+
+class PairTask(NamedTuple):
+    """Both members of one antithetic pair: θ + σε and θ − σε, ε = the table at `noise_idx`."""
+
+    noise_idx: int
+    seeds: tuple[int, int]  # reset seeds of (+ε, −ε)
+    collect: tuple[bool, bool]  # which of them record observation statistics
+    max_steps: int | None  # the training cap; None = the environment's own limit
+
+
+class EvalTask(NamedTuple):
+    """One episode of the unperturbed θ, without action noise."""
+
+    seed: int
+    max_steps: int | None
+
+
+class PairResult(NamedTuple):
+    ret_pos: float
+    ret_neg: float
+    len_pos: int
+    len_neg: int
+    obs_sum_o: np.ndarray | None  # sums over the recorded members with finite returns
+    obs_sumsq_o: np.ndarray | None
+    obs_count: int
+
+
+class EvalResult(NamedTuple):
+    ret: float
+    length: int
 
 
 @dataclass(frozen=True)
@@ -57,9 +86,9 @@ class ParamBlock:
         buf = shm.buf if shm is not None else bytearray(size * 4)
         flat = np.ndarray((size,), dtype=np.float32, buffer=buf)
         self.theta_d, self.mean_o, self.std_o = flat[:dim], flat[dim : dim + obs_dim], flat[dim + obs_dim :]
+        self.obs_dim, self.shm = obs_dim, shm
         if fresh:  # a new block holds std 1 until the first write, never the 0 that means 1/0
             self.std_o[:] = 1.0
-        self.dim, self.obs_dim, self.shm = dim, obs_dim, shm
 
     @classmethod
     def create_shared(cls, dim: int, obs_dim: int) -> ParamBlock:
@@ -95,20 +124,19 @@ class RolloutWorker:
         self.scaled_d = np.empty_like(self.buf_d)
         self.policy.bind(self.buf_d)
 
-    def run(self, task: tuple) -> tuple:
+    def run(self, task: PairTask | EvalTask) -> PairResult | EvalResult:
         self.policy.set_obs_norm(self.params.mean_o, self.params.std_o)
-        if task[0] == "eval":
-            _, seed, max_steps = task
+        if isinstance(task, EvalTask):
             self.buf_d[:] = self.params.theta_d
-            ep = rollout(self.env, self.policy, seed=seed, max_steps=_min(max_steps, self.limit))
-            return ep.ret, ep.length
-        _, idx, seeds, collect, max_steps = task
-        max_steps = _min(max_steps, self.limit)
+            ep = rollout(self.env, self.policy, seed=task.seed,
+                         max_steps=_min(task.max_steps, self.limit))
+            return EvalResult(ep.ret, ep.length)
+        max_steps = _min(task.max_steps, self.limit)
         uses_obs = self.policy.uses_obs_stats
-        np.multiply(self.noise.get(idx, self.buf_d.size), self.sigma, out=self.scaled_d)
+        np.multiply(self.noise.get(task.noise_idx, self.buf_d.size), self.sigma, out=self.scaled_d)
         pos, neg = (self._perturbed(perturb, seed, record and uses_obs, max_steps)
-                    for perturb, seed, record in zip((np.add, np.subtract), seeds, collect,
-                                                     strict=True))  # θ + σε, θ − σε
+                    for perturb, seed, record in zip((np.add, np.subtract), task.seeds,
+                                                     task.collect, strict=True))  # θ ± σε
         obs_sum_o = obs_sumsq_o = None
         obs_count = 0
         for ep in (pos, neg):  # only finite episodes feed the statistics
@@ -116,7 +144,7 @@ class RolloutWorker:
                 obs_sum_o = ep.obs_sum_o if obs_sum_o is None else obs_sum_o + ep.obs_sum_o
                 obs_sumsq_o = ep.obs_sumsq_o if obs_sumsq_o is None else obs_sumsq_o + ep.obs_sumsq_o
                 obs_count += ep.length
-        return pos.ret, neg.ret, pos.length, neg.length, obs_sum_o, obs_sumsq_o, obs_count
+        return PairResult(pos.ret, neg.ret, pos.length, neg.length, obs_sum_o, obs_sumsq_o, obs_count)
 
     def _perturbed(self, perturb, seed: int, record: bool, max_steps: int | None):
         perturb(self.params.theta_d, self.scaled_d, out=self.buf_d)
@@ -127,28 +155,8 @@ class RolloutWorker:
         self.env.close()
 
 
-PIPELINE = 2
 # Worker processes run one episode at a time on one core: BLAS threads would only contend.
 ONE_BLAS_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-
-
-def pipeline_depth(todo_left: int, workers: int) -> int:
-    """How many tasks a worker may hold: `PIPELINE`, so that it never waits for the master
-    between episodes; but one once no more tasks are left than workers, so that the last tasks
-    go to whichever worker is free instead of queueing behind a busy one."""
-    return PIPELINE if todo_left > workers else 1
-
-
-def requeue_lost(lost: list[tuple[int, tuple]], todo, failures: list[int], retries: int,
-                 who: str, why: str) -> None:
-    """Put a lost worker's (index, task) pairs back at the front of `todo`, counting each
-    loss against its task; a task lost more than `retries` times stops the run."""
-    for index, task in lost:
-        failures[index] += 1
-        if failures[index] > retries:
-            raise WorkerError(f"{who} died {failures[index]} times on the same task {task} "
-                              f"({why}); the environment fails deterministically")
-    todo.extendleft(reversed(lost))
 
 
 def _min(a: int | None, b: int | None) -> int | None:
@@ -157,47 +165,55 @@ def _min(a: int | None, b: int | None) -> int | None:
 
 
 class Backend(ABC):
-    """Runs the episodes of one iteration. Subclasses provide `_publish` and `_execute`."""
+    """Runs the episodes of one iteration. Subclasses set `params`, `noise`, `workers` and a
+    `scheduler` (anything with `execute(tasks)`, `busy_s` and `notices`), and may override
+    `_publish` (how θ reaches the workers)."""
 
     params: ParamBlock
-    notices: list[str]  # things the user should hear about (a restarted worker), drained by the loop
-    busy_s: float  # worker seconds spent inside tasks so far (a diagnostic, never used in math)
+    noise: NoiseTable
     workers: int
+    scheduler: Scheduler
+
+    @property
+    def busy_s(self) -> float:
+        """Worker seconds spent inside tasks so far (a diagnostic, never used in math)."""
+        return self.scheduler.busy_s
 
     def run_pairs(self, theta_d, mean_o, std_o, asked: Ask) -> Tell:
         """Both members of every asked pair, with θ ± σε; obs sums from flagged rollouts."""
         self._publish(theta_d, mean_o, std_o)
-        tasks = [("pair", int(i), (int(s[0]), int(s[1])), (bool(f[0]), bool(f[1])), asked.max_steps)
+        tasks = [PairTask(int(i), (int(s[0]), int(s[1])), (bool(f[0]), bool(f[1])), asked.max_steps)
                  for i, s, f in zip(asked.noise_idx_n, asked.env_seed_n2, asked.obs_flag_n2,
                                     strict=True)]
-        out = self._execute(tasks)
+        out: list[PairResult] = self.scheduler.execute(tasks)
         obs_dim = self.params.obs_dim
         obs_sum_o, obs_sumsq_o, count = np.zeros(obs_dim), np.zeros(obs_dim), 0.0
         for r in out:  # in pair order, so the float sums are the same for any worker count
-            if r[4] is not None:
-                obs_sum_o, obs_sumsq_o, count = obs_sum_o + r[4], obs_sumsq_o + r[5], count + r[6]
+            if r.obs_sum_o is not None:
+                obs_sum_o, obs_sumsq_o = obs_sum_o + r.obs_sum_o, obs_sumsq_o + r.obs_sumsq_o
+                count += r.obs_count
         return Tell(
-            returns_n2=np.array([(r[0], r[1]) for r in out], dtype=np.float64).reshape(-1, 2),
-            lengths_n2=np.array([(r[2], r[3]) for r in out], dtype=np.int64).reshape(-1, 2),
+            returns_n2=np.array([(r.ret_pos, r.ret_neg) for r in out],
+                                dtype=np.float64).reshape(-1, 2),
+            lengths_n2=np.array([(r.len_pos, r.len_neg) for r in out],
+                                dtype=np.int64).reshape(-1, 2),
             obs_sum_o=obs_sum_o, obs_sumsq_o=obs_sumsq_o, obs_count=count,
         )
 
     def run_eval(self, theta_d, mean_o, std_o, seeds_m, max_steps=None):
         """Episodes of the unperturbed θ without action noise: (returns_m, lengths_m)."""
         self._publish(theta_d, mean_o, std_o)
-        out = self._execute([("eval", int(s), max_steps) for s in seeds_m])
-        return np.array([r[0] for r in out]), np.array([r[1] for r in out], dtype=np.int64)
+        out: list[EvalResult] = self.scheduler.execute([EvalTask(int(s), max_steps) for s in seeds_m])
+        return np.array([r.ret for r in out]), np.array([r.length for r in out], dtype=np.int64)
 
     def drain_notices(self) -> list[str]:
-        out, self.notices[:] = list(self.notices), []
+        """What the user should hear about (a restarted worker), once."""
+        notices = self.scheduler.notices
+        out, notices[:] = list(notices), []
         return out
 
     def _publish(self, theta_d, mean_o, std_o) -> None:
         self.params.write(theta_d, mean_o, std_o)
-
-    @abstractmethod
-    def _execute(self, tasks: list[tuple]) -> list[tuple]:
-        """Run every task; results in task order."""
 
     @abstractmethod
     def close(self) -> None:

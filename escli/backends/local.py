@@ -2,10 +2,11 @@
 
 The noise table and the parameter block (θ, obs mean, obs std) live in shared memory, created by
 the master; workers map them. Per task only a tuple of indices and seeds goes out and a few
-scalars come back, over one pipe per worker. Each worker holds at most `PIPELINE` tasks
-(`pipeline_depth`), so it never waits for the master between episodes. Because the master knows
-which tasks each worker holds, a worker that dies is replaced and its tasks are run again; their
-results are the same, since a task is a pure function of its seeds.
+scalars come back, over one pipe per worker. The pipelining, timeouts and requeueing are the
+shared `Scheduler`'s; this module is its transport: a task goes down a worker's pipe, answers
+come back in order on it, and a death shows on the process sentinel. A worker that dies is
+replaced and its tasks are run again; their results are the same, since a task is a pure
+function of its seeds.
 """
 
 from __future__ import annotations
@@ -16,18 +17,10 @@ import os
 import signal
 import time
 import traceback
-from collections import deque
 from multiprocessing.connection import wait
 
-from escli.backends.base import (
-    ONE_BLAS_THREAD,
-    Backend,
-    ParamBlock,
-    RolloutConfig,
-    RolloutWorker,
-    pipeline_depth,
-    requeue_lost,
-)
+from escli.backends.base import ONE_BLAS_THREAD, Backend, ParamBlock, RolloutConfig, RolloutWorker
+from escli.backends.scheduler import Answer, Loss, Scheduler
 from escli.errors import WorkerError
 from escli.noise import NoiseTable
 
@@ -75,8 +68,7 @@ def _one_blas_thread():
 
 
 class _Proc:
-    """A worker process, its pipe, the (task index, task) pairs it holds, and since when it
-    has been working on the first of them."""
+    """A worker process and its pipe."""
 
     def __init__(self, ctx, args: tuple):
         self.conn, child = ctx.Pipe()
@@ -84,123 +76,103 @@ class _Proc:
         with _one_blas_thread():
             self.process.start()
         child.close()
-        self.held: deque[tuple[int, tuple]] = deque()
-        self.since = time.monotonic()
 
-
-class LocalBackend(Backend):
-    """`task_timeout` (s, 0 = none): a task running longer means its worker hangs, and it is
-    killed. `task_retries`: how many times one task may lose its worker before the run stops
-    (a task that kills every worker it meets is a deterministic crash, not bad luck)."""
-
-    def __init__(self, cfg: RolloutConfig, workers: int, dim: int, obs_dim: int,
-                 task_timeout: float = 0.0, task_retries: int = 2):
-        self.workers, self.task_timeout, self.task_retries = workers, task_timeout, task_retries
-        self.noise = cfg.noise_table(shared=True)
-        self.params = ParamBlock.create_shared(dim, obs_dim)
-        self._ctx = mp.get_context("spawn")
-        self._args = (cfg, self.noise.handle, self.params.shm.name, (dim, obs_dim))
-        self.restarts = 0
-        self.busy_s = 0.0
-        self.notices: list[str] = []
-        self._procs: list[_Proc] = []
+    def await_ready(self) -> None:
         try:
-            self._procs = [_Proc(self._ctx, self._args) for _ in range(workers)]
-            for p in self._procs:
-                self._await_ready(p)
+            kind, payload = self.conn.recv()
+        except EOFError:
+            raise WorkerError(f"a rollout worker exited while starting (exit code "
+                              f"{self.process.exitcode})") from None
+        if kind != "ready":
+            raise WorkerError(f"a rollout worker failed to start: {payload}")
+
+
+class _Pipes:
+    """The scheduler's transport over worker processes: pipes out and back, sentinels."""
+
+    def __init__(self, ctx, args: tuple, workers: int):
+        self._ctx, self._args = ctx, args
+        self.procs: list[_Proc] = []
+        try:
+            for _ in range(workers):
+                self.procs.append(_Proc(ctx, args))
+            for p in self.procs:
+                p.await_ready()
         except BaseException:
             self.close()
             raise
 
-    def _await_ready(self, proc: _Proc) -> None:
-        try:
-            kind, payload = proc.conn.recv()
-        except EOFError:
-            raise WorkerError(f"a rollout worker exited while starting (exit code "
-                              f"{proc.process.exitcode})") from None
-        if kind != "ready":
-            raise WorkerError(f"a rollout worker failed to start: {payload}")
+    def submit(self, slot: int, task) -> None:
+        with contextlib.suppress(OSError):  # broken pipe: the worker died; its sentinel says so
+            self.procs[slot].conn.send(task)
+        return None  # answers come back in order on the pipe
 
-    def _execute(self, tasks: list[tuple]) -> list[tuple]:
-        results: list[tuple | None] = [None] * len(tasks)
-        todo, failures = deque(enumerate(tasks)), [0] * len(tasks)
-        remaining = len(tasks)
-        while remaining:
-            self._hand_out(todo)
-            by_handle = {p.conn: p for p in self._procs}
-            by_handle.update({p.process.sentinel: p for p in self._procs})
-            for handle in wait(list(by_handle), timeout=self._wait_timeout()):
-                proc = by_handle[handle]
-                if proc not in self._procs:
-                    continue  # replaced a moment ago
-                if handle is proc.conn and proc.conn.poll():
-                    remaining -= self._receive(proc, results)
-                elif not proc.process.is_alive():
-                    self._replace(proc, todo, failures, f"exit code {proc.process.exitcode}")
-            for proc in self._hung():
-                proc.process.kill()
-                proc.process.join()
-                self._replace(proc, todo, failures, f"no answer for {self.task_timeout:g} s")
-        return results
-
-    def _wait_timeout(self) -> float | None:
-        if not self.task_timeout:
-            return None
-        busy = [p.since for p in self._procs if p.held]
-        return max(0.0, min(busy) + self.task_timeout - time.monotonic()) if busy else None
-
-    def _hung(self) -> list[_Proc]:
-        if not self.task_timeout:
-            return []
-        now = time.monotonic()
-        return [p for p in self._procs if p.held and now - p.since > self.task_timeout]
-
-    def _hand_out(self, todo: deque) -> None:
-        depth = pipeline_depth(len(todo), len(self._procs))
-        for proc in self._procs:
-            while todo and len(proc.held) < depth:
-                if not proc.held:
-                    proc.since = time.monotonic()
-                item = todo.popleft()
-                proc.held.append(item)  # before sending: if the worker is dead, it is re-queued
+    def wait(self, timeout: float | None) -> list[Answer | Loss]:
+        by_handle = {p.conn: s for s, p in enumerate(self.procs)}
+        by_handle.update({p.process.sentinel: s for s, p in enumerate(self.procs)})
+        events: list[Answer | Loss] = []
+        for handle in wait(list(by_handle), timeout=timeout):
+            slot = by_handle[handle]
+            proc = self.procs[slot]
+            if handle is proc.conn and proc.conn.poll():
                 try:
-                    proc.conn.send(item[1])
-                except OSError:  # broken pipe: the worker died; its sentinel reports it
-                    break
+                    kind, payload, busy = proc.conn.recv()
+                except (EOFError, ConnectionResetError):
+                    continue  # died mid-message: the sentinel reports it
+                if kind == "error":
+                    raise WorkerError(f"a rollout failed in a worker: "
+                                      f"{payload.strip().splitlines()[-1]}")
+                events.append(Answer(slot, None, payload, busy))
+            elif handle is proc.process.sentinel and not proc.process.is_alive():
+                events.append(Loss(slot, f"exit code {proc.process.exitcode}"))
+        return events
 
-    def _receive(self, proc: _Proc, results: list) -> int:
-        try:
-            kind, payload, busy = proc.conn.recv()
-        except (EOFError, ConnectionResetError):
-            return 0  # died mid-message: the sentinel reports it
-        if kind == "error":
-            raise WorkerError(f"a rollout failed in a worker: {payload.strip().splitlines()[-1]}")
-        index, _ = proc.held.popleft()
-        results[index] = payload
-        self.busy_s += busy
-        proc.since = time.monotonic()
-        return 1
-
-    def _replace(self, dead: _Proc, todo: deque, failures: list[int], why: str) -> None:
-        """Start a new worker in place of a dead one and queue its tasks again, first."""
-        self.restarts += 1
-        requeue_lost(list(dead.held), todo, failures, self.task_retries, "a rollout worker", why)
-        self.notices.append(f"rollout worker {dead.process.pid} lost ({why}); restarted it and "
-                            f"re-ran its {len(dead.held)} tasks")
+    def replace(self, slot: int, kill: bool) -> None:
+        dead = self.procs[slot]
+        if kill:
+            dead.process.kill()
+            dead.process.join()
         dead.conn.close()
         fresh = _Proc(self._ctx, self._args)
-        self._procs[self._procs.index(dead)] = fresh
-        self._await_ready(fresh)
+        self.procs[slot] = fresh
+        fresh.await_ready()
+
+    def name(self, slot: int) -> str:
+        return f"rollout worker {self.procs[slot].process.pid}"
 
     def close(self) -> None:
-        for p in self._procs:
+        for p in self.procs:
             with contextlib.suppress(OSError, ValueError):
                 p.conn.send(None)
-        for p in self._procs:
+        for p in self.procs:
             p.process.join(timeout=5)
             if p.process.is_alive():
                 p.process.kill()
                 p.process.join()
-        self._procs = []
+        self.procs = []
+
+
+class LocalBackend(Backend):
+    """`task_timeout` (s, 0 = none): a task running longer means its worker hangs, and it is
+    killed. `task_retries`: how many times one task may lose its worker before the run stops."""
+
+    def __init__(self, cfg: RolloutConfig, workers: int, dim: int, obs_dim: int,
+                 task_timeout: float = 0.0, task_retries: int = 2):
+        self.workers = workers
+        self.noise = cfg.noise_table(shared=True)
+        self.params = ParamBlock.create_shared(dim, obs_dim)
+        self._pipes = None
+        try:
+            self._pipes = _Pipes(mp.get_context("spawn"),
+                                 (cfg, self.noise.handle, self.params.shm.name, (dim, obs_dim)),
+                                 workers)
+        except BaseException:
+            self.close()
+            raise
+        self.scheduler = Scheduler(self._pipes, workers, task_timeout, task_retries)
+
+    def close(self) -> None:
+        if self._pipes is not None:
+            self._pipes.close()
         self.params.release(unlink=True)
         self.noise.close()

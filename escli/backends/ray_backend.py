@@ -6,26 +6,19 @@ tuple of indices and seeds, a result is a few scalars. The noise table is built 
 every actor maps the node's cache file (`NoiseTable.cached`, created under a file lock by the
 first actor there), so a 100-node cluster never ships the table.
 
-Each actor holds at most `PIPELINE` tasks (`pipeline_depth`), so a slow episode never holds back
-others. An actor that dies (its process killed, its node gone) is replaced, on whatever node has
-room, and its tasks run again; a task is a pure function of its seeds, so θ does not change.
+The pipelining, timeouts and requeueing are the shared `Scheduler`'s; this module is its
+transport: a task is an actor method call, its answer the call's object ref. An actor that dies
+(its process killed, its node gone) is replaced, on whatever node has room, and its tasks run
+again; a task is a pure function of its seeds, so θ does not change.
 """
 
 from __future__ import annotations
 
 import os
 import time
-from collections import deque
 
-from escli.backends.base import (
-    ONE_BLAS_THREAD,
-    Backend,
-    ParamBlock,
-    RolloutConfig,
-    RolloutWorker,
-    pipeline_depth,
-    requeue_lost,
-)
+from escli.backends.base import ONE_BLAS_THREAD, Backend, ParamBlock, RolloutConfig, RolloutWorker
+from escli.backends.scheduler import Answer, Loss, Scheduler
 from escli.errors import UsageError, WorkerError
 
 
@@ -76,109 +69,93 @@ class _Actor:
         return self.worker.run(task), time.perf_counter() - t0
 
 
+class _Actors:
+    """The scheduler's transport over Ray actors: method calls out, object refs back."""
+
+    def __init__(self, ray, cfg: RolloutConfig, dims: tuple[int, int], workers: int):
+        self.ray, self.cfg, self.dims = ray, cfg, dims
+        self._remote = ray.remote(num_cpus=1, max_restarts=0)(_Actor)
+        self.actors = [self._remote.remote(cfg, dims) for _ in range(workers)]
+        self.version, self.params_ref = 0, None
+        self._pending: dict = {}  # ref -> slot
+
+    def start(self) -> None:
+        try:
+            self.ray.get([a.pid.remote() for a in self.actors])
+        except self.ray.exceptions.RayError as e:
+            raise WorkerError(f"a Ray rollout actor failed to start: {e}") from None
+
+    def publish(self, params: tuple) -> None:
+        """θ and the statistics as one object, fetched once per node."""
+        self.version += 1
+        self.params_ref = self.ray.put(params)
+        self._pending = {}  # a call abandoned by an interrupt leaves nothing behind
+
+    def submit(self, slot: int, task):
+        ref = self.actors[slot].run.remote(self.version, self.params_ref, task)
+        self._pending[ref] = slot
+        return ref
+
+    def wait(self, timeout: float | None) -> list[Answer | Loss]:
+        done, _ = self.ray.wait(list(self._pending), num_returns=1, timeout=timeout)
+        events: list[Answer | Loss] = []
+        for ref in done:
+            slot = self._pending.pop(ref)
+            try:
+                result, busy = self.ray.get(ref)
+            except self.ray.exceptions.RayActorError as e:
+                events.append(Loss(slot, type(e).__name__))
+                continue
+            except self.ray.exceptions.RayTaskError as e:
+                raise WorkerError(f"a rollout failed in a Ray actor: "
+                                  f"{str(e).strip().splitlines()[-1]}") from None
+            events.append(Answer(slot, ref, result, busy))
+        return events
+
+    def replace(self, slot: int, kill: bool) -> None:
+        """A new actor for `slot`, anywhere in the cluster; the old one's calls are dropped."""
+        self.ray.kill(self.actors[slot])  # also when it died by itself: a no-op then
+        self._pending = {r: s for r, s in self._pending.items() if s != slot}
+        self.actors[slot] = self._remote.remote(self.cfg, self.dims)
+
+    def name(self, slot: int) -> str:
+        return f"Ray rollout actor {slot}"
+
+    def close(self) -> None:
+        for actor in self.actors:
+            self.ray.kill(actor)
+        self.actors, self._pending = [], {}
+
+
 class RayBackend(Backend):
     def __init__(self, cfg: RolloutConfig, workers: int | None, dim: int, obs_dim: int,
                  address: str | None = None, dashboard: bool = False, task_timeout: float = 0.0,
                  task_retries: int = 2):
         self.ray = _import_ray()
         self._started = connect(address, dashboard, workers)
-        self.cfg, self.dims = cfg, (dim, obs_dim)
-        self.task_timeout, self.task_retries = task_timeout, task_retries
         self.workers = workers or int(self.ray.cluster_resources().get("CPU", 1))
         self.noise = cfg.noise_table(shared=False)  # the master's own copy, for the gradient
         self.params = ParamBlock(dim, obs_dim)
-        self.notices: list[str] = []
-        self.busy_s, self.restarts, self._version = 0.0, 0, 0
-        self._remote = self.ray.remote(num_cpus=1, max_restarts=0)(_Actor)
-        self.actors = [self._spawn() for _ in range(self.workers)]
+        self._actors = _Actors(self.ray, cfg, (dim, obs_dim), self.workers)
         try:
-            self.ray.get([a.pid.remote() for a in self.actors])
-        except self.ray.exceptions.RayError as e:
+            self._actors.start()
+        except WorkerError:
             self.close()
-            raise WorkerError(f"a Ray rollout actor failed to start: {e}") from None
+            raise
+        self.scheduler = Scheduler(self._actors, self.workers, task_timeout, task_retries)
 
-    def _spawn(self):
-        return self._remote.remote(self.cfg, self.dims)
+    @property
+    def actors(self) -> list:
+        return self._actors.actors
 
     def _publish(self, theta_d, mean_o, std_o) -> None:
         self.params.write(theta_d, mean_o, std_o)
-        self._version += 1
-        self._params_ref = self.ray.put((self.params.theta_d.copy(), self.params.mean_o.copy(),
-                                         self.params.std_o.copy()))
-
-    def _execute(self, tasks: list[tuple]) -> list[tuple]:
-        results: list[tuple | None] = [None] * len(tasks)
-        todo, failures = deque(enumerate(tasks)), [0] * len(tasks)
-        held = {i: deque() for i in range(len(self.actors))}  # actor slot -> (index, task, ref)
-        since = dict.fromkeys(held, time.monotonic())
-        remaining = len(tasks)
-        while remaining:
-            self._hand_out(todo, held, since)
-            owner = {ref: slot for slot, q in held.items() for _, _, ref in q}
-            timeout = self._wait_timeout(held, since)
-            done, _ = self.ray.wait(list(owner), num_returns=1, timeout=timeout)
-            for ref in done:
-                slot = owner[ref]
-                remaining -= self._collect(slot, ref, held, since, results, todo, failures)
-            for slot in self._hung(held, since):
-                self.ray.kill(self.actors[slot])
-                self._replace(slot, held, since, todo, failures, f"no answer for "
-                              f"{self.task_timeout:g} s")
-        return results
-
-    def _hand_out(self, todo, held, since) -> None:
-        depth = pipeline_depth(len(todo), len(held))
-        for slot, q in held.items():
-            while todo and len(q) < depth:
-                if not q:
-                    since[slot] = time.monotonic()
-                index, task = todo.popleft()
-                ref = self.actors[slot].run.remote(self._version, self._params_ref, task)
-                q.append((index, task, ref))
-
-    def _collect(self, slot, ref, held, since, results, todo, failures) -> int:
-        q = held[slot]
-        try:
-            result, busy = self.ray.get(ref)
-        except self.ray.exceptions.RayActorError as e:
-            self._replace(slot, held, since, todo, failures, type(e).__name__)
-            return 0
-        except self.ray.exceptions.RayTaskError as e:
-            raise WorkerError(f"a rollout failed in a Ray actor: {str(e).strip().splitlines()[-1]}") from None
-        index = next(k for k, (_, _, r) in enumerate(q) if r == ref)
-        results[q[index][0]] = result
-        del q[index]
-        since[slot] = time.monotonic()
-        self.busy_s += busy
-        return 1
-
-    def _wait_timeout(self, held, since) -> float | None:
-        busy = [since[s] for s, q in held.items() if q]
-        if not self.task_timeout or not busy:
-            return None
-        return max(0.0, min(busy) + self.task_timeout - time.monotonic())
-
-    def _hung(self, held, since) -> list[int]:
-        if not self.task_timeout:
-            return []
-        now = time.monotonic()
-        return [s for s, q in held.items() if q and now - since[s] > self.task_timeout]
-
-    def _replace(self, slot, held, since, todo, failures, why: str) -> None:
-        """A new actor for `slot` (anywhere in the cluster); its tasks run again, first."""
-        self.restarts += 1
-        lost = [(index, task) for index, task, _ in held[slot]]
-        requeue_lost(lost, todo, failures, self.task_retries, "a Ray rollout actor", why)
-        self.notices.append(f"Ray rollout actor {slot} lost ({why}); replaced it and re-ran its "
-                            f"{len(lost)} tasks")
-        held[slot].clear()
-        self.actors[slot] = self._spawn()
-        since[slot] = time.monotonic()
+        self._actors.publish((self.params.theta_d.copy(), self.params.mean_o.copy(),
+                              self.params.std_o.copy()))
 
     def close(self) -> None:
-        for actor in getattr(self, "actors", []):
-            self.ray.kill(actor)
-        self.actors = []
+        if getattr(self, "_actors", None) is not None:
+            self._actors.close()
         self.noise.close()
         if self._started:
             self.ray.shutdown()
