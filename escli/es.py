@@ -9,6 +9,7 @@ Conventions, stated once:
   statistics) from `default_rng([seed, i, STREAM_PAIRS])`; the evaluation of the θ after
   i updates uses `default_rng([seed, i, STREAM_EVAL])`. Randomness is thus a pure function
   of the run's seed and the update count, whatever the workers, task order or interruptions.
+  θ₀ comes from stream 2 and the VBN reference batch from stream 3, both at iteration 0.
   A rollout's action noise comes from `default_rng([reset_seed, STREAM_ACTION_NOISE])`, a
   stream of its own: `default_rng(reset_seed)` is the environment's own stream after
   `reset(seed=reset_seed)`, and the two must not be the same numbers.
@@ -16,8 +17,11 @@ Conventions, stated once:
 - The gradient estimate is  ĝ = Σ_i (F(θ+σε_i) − F(θ−σε_i)) ε_i / (2n),  with F the shaped
   fitness (no 1/σ: the reference code omits it and Adam is invariant to the scale).
 
+- A pair is θ + σε and θ − σε (`scale_noise`, `ANTITHETIC`); only rollouts with a finite
+  return feed the observation statistics (`feeds_statistics`).
+
 No processes, files or environments here: the train loop moves data between this module and
-a backend.
+a backend; workers call the pair and statistics rules above.
 """
 
 from __future__ import annotations
@@ -31,7 +35,9 @@ from escli.obstat import ObStat
 from escli.optim import OptState, adam, sgd
 from escli.spec import ESSpec
 
-STREAM_PAIRS, STREAM_EVAL, STREAM_ACTION_NOISE = 0, 1, 4  # 2 and 3: train.py (θ0, VBN batch)
+# The run's random streams, all here: default_rng([seed, iteration, stream]) for the first four,
+# default_rng([reset_seed, STREAM_ACTION_NOISE]) for a rollout's action noise.
+STREAM_PAIRS, STREAM_EVAL, STREAM_INIT, STREAM_REFERENCE, STREAM_ACTION_NOISE = 0, 1, 2, 3, 4
 
 
 @dataclass(frozen=True)
@@ -85,7 +91,38 @@ def iteration_rng(seed: int, iteration: int, stream: int) -> np.random.Generator
     return np.random.default_rng([seed, iteration, stream])
 
 
+def init_rng(seed: int) -> np.random.Generator:
+    """The stream θ₀ is drawn from."""
+    return iteration_rng(seed, 0, STREAM_INIT)
+
+
+def reference_batch_rng(seed: int) -> np.random.Generator:
+    """The stream of the VBN reference batch (reset seeds, random actions, which frames)."""
+    return iteration_rng(seed, 0, STREAM_REFERENCE)
+
+
+# The antithetic pair: a worker writes θ + σε, then θ − σε, into its parameter buffer.
+ANTITHETIC = (np.add, np.subtract)
+
+
+def scale_noise(eps_d: np.ndarray, sigma: float, out_d: np.ndarray) -> np.ndarray:
+    """σε into `out_d` (float32), once per pair; `ANTITHETIC[k](θ, σε, out=buffer)` then
+    writes each member's parameters without a temporary."""
+    return np.multiply(eps_d, sigma, out=out_d)
+
+
+def feeds_statistics(episode_return: float) -> bool:
+    """Only an episode with a finite return adds its observations to the statistics: a
+    non-finite one is dropped from the update, and its observations with it."""
+    return bool(np.isfinite(episode_return))
+
+
 def ask(state: ESState, es: ESSpec, seed: int, noise: NoiseTable) -> Ask:
+    """Draw iteration `state.iteration`'s pairs (see `Strategy`)."""
+    return _ask(state, es, seed, noise)
+
+
+def _ask(state: ESState, es: ESSpec, seed: int, noise: NoiseTable) -> Ask:
     """Draw iteration `state.iteration`'s pairs.
 
     Draw order from the iteration's stream: noise indices (n), reset seeds (n × 2, or n shared
@@ -138,11 +175,24 @@ def centered_ranks(x: np.ndarray) -> np.ndarray:
     return ranks.reshape(x.shape)
 
 
+def raw_fitness(returns_n2: np.ndarray) -> np.ndarray:
+    """`fitness_shaping = "none"`: the returns themselves, as float32."""
+    return returns_n2.astype(np.float32)
+
+
+FITNESS_SHAPINGS = {"centered_ranks": centered_ranks, "none": raw_fitness}
+
+
 def shape_fitness(returns_n2: np.ndarray, kind: str) -> np.ndarray:
     """Fitness used for the gradient: centered ranks, or the raw returns (`none`)."""
-    if kind == "centered_ranks":
-        return centered_ranks(returns_n2)
-    return returns_n2.astype(np.float32)
+    return FITNESS_SHAPINGS[kind](returns_n2)
+
+
+def optimizer_step(es: ESSpec):
+    """`step(opt_state, loss_grad_d) -> (Δθ_d, opt_state)` for the spec's optimiser."""
+    if es.optimizer == "adam":
+        return lambda opt, g_d: adam(opt, g_d, es.learning_rate)
+    return lambda opt, g_d: sgd(opt, g_d, es.learning_rate, es.momentum)
 
 
 GRAD_COLUMNS, GRAD_ROWS = 16384, 16  # one 1 MiB block of noise slices, resident in cache
@@ -172,25 +222,52 @@ def estimate_gradient(
     return g_d
 
 
+@dataclass(frozen=True)
+class Strategy:
+    """ask/tell for one run: its `[es]` spec, seed and noise table, with the spec's choices
+    (fitness shaping, optimiser) resolved once instead of compared every iteration."""
+
+    es: ESSpec
+    seed: int
+    noise: NoiseTable
+    shape: object  # returns_n2 -> fitness_n2 (float32)
+    step: object  # (OptState, loss_grad_d) -> (Δθ_d, OptState)
+
+    @classmethod
+    def of(cls, es: ESSpec, seed: int, noise: NoiseTable) -> Strategy:
+        return cls(es, seed, noise, FITNESS_SHAPINGS[es.fitness_shaping], optimizer_step(es))
+
+    def ask(self, state: ESState) -> Ask:
+        return _ask(state, self.es, self.seed, self.noise)
+
+    def tell(self, state: ESState, asked: Ask, told: Tell) -> tuple[ESState, UpdateInfo]:
+        return _tell(state, asked, told, self)
+
+    def eval_seeds(self, iteration: int, episodes: int) -> np.ndarray:
+        return eval_seeds(self.seed, iteration, episodes)
+
+
 def tell(
     state: ESState, asked: Ask, told: Tell, es: ESSpec, noise: NoiseTable
 ) -> tuple[ESState, UpdateInfo]:
-    """One update of θ from the returns of the asked pairs."""
+    """One update of θ from the returns of the asked pairs (see `Strategy`)."""
+    return Strategy.of(es, 0, noise).tell(state, asked, told)
+
+
+def _tell(state: ESState, asked: Ask, told: Tell, strategy: Strategy) -> tuple[ESState, UpdateInfo]:
+    es, noise = strategy.es, strategy.noise
     keep_n = np.isfinite(told.returns_n2).all(axis=1)
     dropped = int((~keep_n).sum())
     obstat = state.obstat.add(told.obs_sum_o, told.obs_sumsq_o, told.obs_count)
     cap = _next_cap(told.lengths_n2, es, asked.max_steps)
     if not keep_n.any():
         return _replace(state, obstat, cap, state.theta_d, state.opt), UpdateInfo(0.0, 0.0, dropped)
-    fitness_n2 = shape_fitness(told.returns_n2[keep_n], es.fitness_shaping)
+    fitness_n2 = strategy.shape(told.returns_n2[keep_n])
     weights_n = fitness_n2[:, 0] - fitness_n2[:, 1]
     g_d = estimate_gradient(weights_n, asked.noise_idx_n[keep_n], noise, state.theta_d.size)
     g_d /= fitness_n2.size
     loss_grad_d = -g_d + es.l2_coeff * state.theta_d
-    if es.optimizer == "adam":
-        delta_d, opt = adam(state.opt, loss_grad_d, es.learning_rate)
-    else:
-        delta_d, opt = sgd(state.opt, loss_grad_d, es.learning_rate, es.momentum)
+    delta_d, opt = strategy.step(state.opt, loss_grad_d)
     theta_d = (state.theta_d + delta_d).astype(np.float32)
     ratio = float(np.linalg.norm(delta_d) / max(np.linalg.norm(state.theta_d), 1e-12))
     info = UpdateInfo(float(np.linalg.norm(g_d)), ratio, dropped)

@@ -27,8 +27,6 @@ from escli.policies import make_policy
 from escli.runlog import COLUMNS, ProgressLog
 from escli.spec import JobSpec, apply_override, from_toml, to_toml, validate, with_changes
 
-STREAM_INIT, STREAM_REFERENCE = 2, 3
-
 
 @dataclass
 class Counters:
@@ -76,7 +74,7 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
     _check_workers(workers)
     run_dir = check_new_run(spec, out_root)
     policy, cfg, ref_steps = _build(spec)
-    state = es.ESState.initial(policy.init_theta(es.iteration_rng(spec.seed, 0, STREAM_INIT)),
+    state = es.ESState.initial(policy.init_theta(es.init_rng(spec.seed)),
                                policy.obs_dim)
     with _backend(spec, cfg, policy, workers) as backend:
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -146,7 +144,7 @@ def _build(spec: JobSpec, reference_batch: np.ndarray | None = None):
     steps = 0
     try:
         if spec.policy.needs_reference_batch and reference_batch is None:
-            rng = es.iteration_rng(spec.seed, 0, STREAM_REFERENCE)
+            rng = es.reference_batch_rng(spec.seed)
             reference_batch, steps = collect_reference_batch(
                 env, spec.policy.vbn_batch, spec.policy.vbn_ref_prob, rng)
         policy = make_policy(spec.policy, env.observation_space, env.action_space,
@@ -201,6 +199,7 @@ class Trainer:
         self.spec, self.run_dir, self.backend, self.reporter = spec, run_dir, backend, reporter
         self.policy_arrays = policy_arrays
         self.state, self.counters = state, counters
+        self.strategy = es.Strategy.of(spec.es, spec.seed, backend.noise)
         self.log = ProgressLog(rundir.progress_file(run_dir))
         self.store = CheckpointStore(rundir.checkpoint_dir(run_dir), spec.checkpoint.keep)
         self.spec_toml = to_toml(spec)
@@ -278,10 +277,10 @@ class Trainer:
         last completed iteration as the state to checkpoint.
         """
         t0, c, busy0 = time.monotonic(), replace(self.counters), self.backend.busy_s
-        asked = es.ask(self.state, self.spec.es, self.spec.seed, self.backend.noise)
+        asked = self.strategy.ask(self.state)
         told = self.backend.run_pairs(self.state.theta_d, self.state.obstat.mean_o,
                                       self.state.obstat.std_o, asked)
-        state, info = es.tell(self.state, asked, told, self.spec.es, self.backend.noise)
+        state, info = self.strategy.tell(self.state, asked, told)
         _count(c, told.lengths_n2)
         evaluated = self._evaluate_if_due(state, c)
         seconds = time.monotonic() - t0
@@ -304,7 +303,7 @@ class Trainer:
         i = st.iteration
         if not self.spec.eval.due(i):
             return None
-        seeds = es.eval_seeds(self.spec.seed, i, self.spec.eval.episodes)
+        seeds = self.strategy.eval_seeds(i, self.spec.eval.episodes)
         returns_m, lengths_m = self.backend.run_eval(st.theta_d, st.obstat.mean_o,
                                                      st.obstat.std_o, seeds)
         _count(c, lengths_m)

@@ -18,7 +18,7 @@ import numpy as np
 
 from escli.backends.scheduler import Scheduler
 from escli.envs import make_rollout_env
-from escli.es import Ask, Tell
+from escli.es import ANTITHETIC, Ask, Tell, feeds_statistics, scale_noise
 from escli.noise import NoiseTable, attach_shm
 from escli.policies import make_policy
 from escli.rollouts import rollout
@@ -133,14 +133,14 @@ class RolloutWorker:
             return EvalResult(ep.ret, ep.length)
         max_steps = _min(task.max_steps, self.limit)
         uses_obs = self.policy.uses_obs_stats
-        np.multiply(self.noise.get(task.noise_idx, self.buf_d.size), self.sigma, out=self.scaled_d)
+        scale_noise(self.noise.get(task.noise_idx, self.buf_d.size), self.sigma, self.scaled_d)
         pos, neg = (self._perturbed(perturb, seed, record and uses_obs, max_steps)
-                    for perturb, seed, record in zip((np.add, np.subtract), task.seeds,
-                                                     task.collect, strict=True))  # θ ± σε
+                    for perturb, seed, record in zip(ANTITHETIC, task.seeds, task.collect,
+                                                     strict=True))
         obs_sum_o = obs_sumsq_o = None
         obs_count = 0
-        for ep in (pos, neg):  # only finite episodes feed the statistics
-            if ep.obs_sum_o is not None and np.isfinite(ep.ret):
+        for ep in (pos, neg):
+            if ep.obs_sum_o is not None and feeds_statistics(ep.ret):
                 obs_sum_o = ep.obs_sum_o if obs_sum_o is None else obs_sum_o + ep.obs_sum_o
                 obs_sumsq_o = ep.obs_sumsq_o if obs_sumsq_o is None else obs_sumsq_o + ep.obs_sumsq_o
                 obs_count += ep.length
