@@ -94,21 +94,15 @@ def train(
         "--quiet", help="One plain line per iteration instead of the live display.")] = False,
 ) -> None:
     """Train a policy from a job spec into a new run directory."""
-    from escli.spec import load_spec, with_changes
-    from escli.train import check_new_run, start_run
+    from escli.spec import load_spec
+    from escli.train import start_runs
 
     if seed is not None and seeds is not None:
         raise UsageError("--seed and --seeds: give one or the other")
-    spec = load_spec(job, [*(set_ or []), *_backend_overrides(backend, address)])
-    if timesteps is not None:
-        spec = with_changes(spec, budget={"timesteps": timesteps})
+    budget = [f"budget.timesteps={timesteps}"] if timesteps is not None else []
+    spec = load_spec(job, [*(set_ or []), *_backend_overrides(backend, address), *budget])
     run_seeds = parse_seeds(seeds) if seeds is not None else [spec.seed if seed is None else seed]
-    specs = [with_changes(spec, seed=s) for s in run_seeds]
-    for one in specs:  # refuse before training anything if any seed's run already exists
-        check_new_run(one, out)
-    for one in specs:
-        with _reporter(quiet) as reporter:
-            start_run(one, out, reporter, workers=workers)
+    start_runs(spec, run_seeds, out, lambda: _reporter(quiet), workers=workers)
 
 
 @app.command()

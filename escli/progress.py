@@ -9,7 +9,7 @@ from rich.live import Live
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from escli.train import RunInfo, Summary
+from escli.runlog import Counters, RunInfo, Summary
 
 
 def _fmt(value: Any, spec: str = ".1f") -> str:
@@ -30,8 +30,6 @@ class _Base:
         self.console = console or Console()
         self.err = err or Console(stderr=True)
         self.info: RunInfo | None = None
-        self.best: tuple[float, int] | None = None
-        self.last_eval: tuple[float, int] | None = None
 
     def start(self, info: RunInfo) -> None:
         self.info = info
@@ -39,12 +37,6 @@ class _Base:
         self.console.print(f"[bold]es train[/] {info.spec.name} · {info.spec.env.id} · "
                            f"{info.num_params} parameters · {info.workers} workers · {what}\n"
                            f"run directory: {info.run_dir}", highlight=False, soft_wrap=True)
-
-    def _track(self, row: dict[str, Any]) -> None:
-        if row.get("eval_return_mean") is not None:
-            self.last_eval = (row["eval_return_mean"], row["iteration"])
-            if self.best is None or self.last_eval[0] > self.best[0]:
-                self.best = self.last_eval
 
     def warn(self, message: str) -> None:
         self.err.print(f"[yellow]warning:[/] {message}", highlight=False, soft_wrap=True)
@@ -74,8 +66,7 @@ class _Base:
 class PlainReporter(_Base):
     """`--quiet`: one line per iteration, suitable for log files."""
 
-    def iteration(self, row: dict[str, Any]) -> None:
-        self._track(row)
+    def iteration(self, row: dict[str, Any], counters: Counters) -> None:
         ev = row.get("eval_return_mean")
         self.console.print(
             f"iter {row['iteration']} steps {row['timesteps']} "
@@ -104,14 +95,14 @@ class LiveReporter(_Base):
         self.task = self.bar.add_task(key, total=total)
         self.live.start()
 
-    def iteration(self, row: dict[str, Any]) -> None:
-        self._track(row)
+    def iteration(self, row: dict[str, Any], counters: Counters) -> None:
+        c = counters
         self.bar.update(self.task, completed=min(float(row[self.key]), self.bar.tasks[0].total))
         t = Table.grid(padding=(0, 2))
         for _ in range(4):
             t.add_column()
-        best = f"{self.best[0]:.1f} @ {self.best[1]}" if self.best else "—"
-        last = f"{self.last_eval[0]:.1f} @ {self.last_eval[1]}" if self.last_eval else "—"
+        best = f"{c.best_eval:.1f} @ {c.best_iteration}" if c.best_eval is not None else "—"
+        last = f"{c.last_eval:.1f} @ {c.last_eval_iteration}" if c.last_eval is not None else "—"
         t.add_row("iteration", str(row["iteration"]), "timesteps", f"{row['timesteps']:,}")
         t.add_row("return mean", _fmt(row["return_mean"]), "return max", _fmt(row["return_max"]))
         t.add_row("last eval", last, "best eval", best)

@@ -1,4 +1,5 @@
-"""`progress.csv`: one row per iteration, appended and flushed as the run goes.
+"""What a run reports: `progress.csv` (one row per iteration, appended and flushed as the run
+goes; its schema is `COLUMNS`, here only) and the types a `Reporter` is shown.
 
 Floats are written with `repr`, so a row read back is bit-for-bit the value computed, and two
 runs can be compared exactly (all columns but `TIME_COLUMNS`).
@@ -9,10 +10,12 @@ from __future__ import annotations
 import csv
 import io
 import os
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from escli.rundir import atomic_write
+from escli.spec import JobSpec
 
 COLUMNS = (
     "iteration", "timesteps", "frames", "episodes", "time_s",
@@ -23,6 +26,53 @@ COLUMNS = (
 )
 # wall-clock measurements: they differ between two runs that are otherwise bit-identical
 TIME_COLUMNS = ("time_s", "steps_per_s", "worker_busy")
+
+
+def new_row(**values: Any) -> dict[str, Any]:
+    """A progress row: every column, None where not given; an unknown column is a bug."""
+    unknown = set(values) - set(COLUMNS)
+    if unknown:
+        raise KeyError(f"not progress.csv columns: {sorted(unknown)}")
+    return {c: values.get(c) for c in COLUMNS}
+
+
+@dataclass
+class Counters:
+    """Run totals that are not strategy state. Timesteps include evaluation steps."""
+
+    timesteps: int = 0
+    episodes: int = 0
+    time_s: float = 0.0
+    best_eval: float | None = None
+    best_iteration: int | None = None
+    last_eval: float | None = None
+    last_eval_iteration: int | None = None
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    run_dir: Path
+    spec: JobSpec
+    num_params: int
+    workers: int
+    resumed_at: int | None  # iteration resumed from, None for a new run
+
+
+@dataclass(frozen=True)
+class Summary:
+    run_dir: Path
+    iterations: int
+    counters: Counters
+    stopped_by: str
+
+
+class Reporter(Protocol):
+    """What the train loop tells the user about (progress.py: the live display, plain lines)."""
+
+    def start(self, info: RunInfo) -> None: ...
+    def iteration(self, row: dict[str, Any], counters: Counters) -> None: ...
+    def warn(self, message: str) -> None: ...
+    def finish(self, summary: Summary) -> None: ...
 
 
 def _cell(value: Any) -> str:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import difflib
 import tomllib
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, get_origin
 
@@ -273,11 +274,15 @@ def apply_override(raw: dict[str, Any], item: str, source: Path | str = "--set")
         if not text.strip() or any(c in text for c in "[]{}\"'="):
             raise SpecError(f"--set {item!r}: cannot parse value {text!r} as TOML") from None
         value = text.strip()
+    _set(raw, parts, value, source)
+
+
+def _set(raw: dict[str, Any], parts: list[str], value: Any, source: Path | str) -> None:
     table = raw
     for part in parts[:-1]:
         table = table.setdefault(part, {})
         if not isinstance(table, dict):
-            raise SpecError(f"{source}: '{part}' is not a table, cannot set {key}")
+            raise SpecError(f"{source}: '{part}' is not a table, cannot set {'.'.join(parts)}")
     table[parts[-1]] = value
 
 
@@ -311,12 +316,19 @@ def from_toml(text: str, source: Path | str) -> JobSpec:
     return validate(raw, source)
 
 
-def with_changes(spec: JobSpec, **tables: dict[str, Any]) -> JobSpec:
-    """A copy of `spec` with some keys of some tables replaced, validated again."""
+def override(spec: JobSpec, changes: Mapping[str, Any] | Sequence[str],
+             source: Path | str = "command line") -> JobSpec:
+    """The one way to change a loaded spec: `changes` as dotted keys and values
+    ({"budget.timesteps": 10**6, "seed": 3}) or as `--set` items ("es.sigma=0.05"), applied
+    to the resolved spec exactly as `load_spec` applies `--set` to a job file, then validated
+    again."""
     raw = spec.model_dump(mode="python")
-    for table, values in tables.items():
-        if isinstance(raw.get(table), dict):
-            raw[table].update(values)
-        else:
-            raw[table] = values
-    return validate(raw, source="command line")
+    if isinstance(changes, Mapping):
+        for key, value in changes.items():
+            parts = key.split(".")
+            _check_override_key(parts, f"{key}={value!r}")
+            _set(raw, parts, value, source)
+    else:
+        for item in changes:
+            apply_override(raw, item, source)
+    return validate(raw, source)

@@ -11,9 +11,9 @@ from __future__ import annotations
 import os
 import signal
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
@@ -24,45 +24,8 @@ from escli.envs import collect_reference_batch, make_env
 from escli.errors import EsError, Interrupted, SpecError, UsageError, WorkerError
 from escli.interrupts import Signalled, StopSignals, disk_errors
 from escli.policies import make_policy
-from escli.runlog import COLUMNS, ProgressLog
-from escli.spec import JobSpec, apply_override, from_toml, to_toml, validate, with_changes
-
-
-@dataclass
-class Counters:
-    """Run totals that are not strategy state. Timesteps include evaluation steps."""
-
-    timesteps: int = 0
-    episodes: int = 0
-    time_s: float = 0.0
-    best_eval: float | None = None
-    best_iteration: int | None = None
-    last_eval: float | None = None
-    last_eval_iteration: int | None = None
-
-
-@dataclass(frozen=True)
-class RunInfo:
-    run_dir: Path
-    spec: JobSpec
-    num_params: int
-    workers: int
-    resumed_at: int | None  # iteration resumed from, None for a new run
-
-
-@dataclass(frozen=True)
-class Summary:
-    run_dir: Path
-    iterations: int
-    counters: Counters
-    stopped_by: str
-
-
-class Reporter(Protocol):
-    def start(self, info: RunInfo) -> None: ...
-    def iteration(self, row: dict[str, Any]) -> None: ...
-    def warn(self, message: str) -> None: ...
-    def finish(self, summary: Summary) -> None: ...
+from escli.runlog import Counters, ProgressLog, Reporter, RunInfo, Summary, new_row
+from escli.spec import JobSpec, from_toml, override, to_toml
 
 
 def run_dir_for(spec: JobSpec, out_root: Path) -> Path:
@@ -86,6 +49,22 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
         return trainer.run(initial=True)
 
 
+def start_runs(spec: JobSpec, seeds: list[int], out_root: Path, reporter_for,
+               workers: int | None = None) -> list[Summary]:
+    """`start_run` for each seed in turn (`es train --seeds`), each into its own seed-<N>/.
+    Every seed's run directory is checked before any training starts, so if one of them
+    already holds a run nothing is trained. `reporter_for()` gives each run its reporter (a
+    context manager)."""
+    specs = [override(spec, {"seed": s}) for s in seeds]
+    for one in specs:
+        check_new_run(one, out_root)
+    summaries = []
+    for one in specs:
+        with reporter_for() as reporter:
+            summaries.append(start_run(one, out_root, reporter, workers=workers))
+    return summaries
+
+
 def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
                iterations: int | None = None, workers: int | None = None,
                overrides: list[str] = ()) -> Summary:
@@ -98,14 +77,10 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
         raise UsageError(f"{run_dir}: not a run directory (no {job.name}); "
                          "start one with `es train JOB`")
     spec = from_toml(job.read_text(encoding="utf-8"), job)
-    if overrides:
-        raw = spec.model_dump(mode="python")
-        for item in overrides:
-            apply_override(raw, item)
-        spec = validate(raw, "command line")
-    budget = {k: v for k, v in (("timesteps", timesteps), ("iterations", iterations)) if v is not None}
-    if budget:
-        spec = with_changes(spec, budget=budget)
+    budget = [f"budget.{k}={v}" for k, v in (("timesteps", timesteps), ("iterations", iterations))
+              if v is not None]
+    if overrides or budget:
+        spec = override(spec, [*overrides, *budget])
     store = CheckpointStore(rundir.checkpoint_dir(run_dir), spec.checkpoint.keep)
     ckpt = store.latest(warn=reporter.warn)
     changed = version_changes(ckpt.software)
@@ -236,9 +211,8 @@ class Trainer:
         t0 = time.monotonic()
         evaluated = self._evaluate_if_due(self.state, c)
         if evaluated is not None:
-            returns_m, lengths_m = evaluated
-            row = dict.fromkeys(COLUMNS)
-            row.update({"iteration": 0, "timesteps": c.timesteps,
+            returns_m, lengths_m, _ = evaluated
+            row = new_row(**{"iteration": 0, "timesteps": c.timesteps,
                    "frames": c.timesteps * self.spec.env.frames_per_step, "episodes": c.episodes,
                    "time_s": round(self._elapsed(), 3),
                    "eval_return_mean": float(returns_m.mean()),
@@ -251,7 +225,7 @@ class Trainer:
             with self.signals.critical():
                 self.log.append(row)
                 self.counters = c
-            self.reporter.iteration(row)
+            self.reporter.iteration(row, self.counters)
         self._checkpoint_if_due(evaluated)
         self.checkpoint()
 
@@ -291,7 +265,7 @@ class Trainer:
         with self.signals.critical():  # the row and the state it describes, together
             self.log.append(row)
             self.state, self.counters = state, c
-        self.reporter.iteration(row)
+        self.reporter.iteration(row, self.counters)
         for notice in self.backend.drain_notices():
             self.reporter.warn(notice)
         if info.dropped_pairs:
@@ -308,12 +282,15 @@ class Trainer:
                                                      st.obstat.std_o, seeds)
         _count(c, lengths_m)
         c.last_eval, c.last_eval_iteration = float(returns_m.mean()), i
-        return returns_m, lengths_m
+        improved = c.best_eval is None or c.last_eval > c.best_eval
+        if improved:  # the one place the best evaluation is tracked
+            c.best_eval, c.best_iteration = c.last_eval, i
+        return returns_m, lengths_m, improved
 
     def _row(self, st, c, told, info, cap, evaluated, steps, seconds) -> dict[str, Any]:
         r = told.returns_n2
         finite = r[np.isfinite(r)]
-        row = {
+        row = new_row(**{
             "iteration": st.iteration,
             "timesteps": c.timesteps,
             "frames": c.timesteps * self.spec.env.frames_per_step,
@@ -332,22 +309,19 @@ class Trainer:
             "dropped_pairs": info.dropped_pairs,
             "obs_count": st.obstat.count,
             "steps_per_s": round(steps / max(seconds, 1e-9), 1),
-        }
+        })
         if evaluated is not None:
-            returns_m, lengths_m = evaluated
+            returns_m, lengths_m, _ = evaluated
             row.update(eval_return_mean=float(returns_m.mean()),
                        eval_return_std=float(returns_m.std()),
                        eval_len_mean=float(lengths_m.mean()))
         return row
 
     def _checkpoint_if_due(self, evaluated) -> None:
-        if evaluated is not None:
-            c = self.counters
-            if c.best_eval is None or c.last_eval > c.best_eval:
-                c.best_eval, c.best_iteration = c.last_eval, self.state.iteration
-                with self.signals.critical(), disk_errors(self.store.directory):
-                    self.store.save_best(self.state, self._counters(), self.spec_toml,
-                                         self.policy_arrays)
+        if evaluated is not None and evaluated[2]:  # a new best evaluation
+            with self.signals.critical(), disk_errors(self.store.directory):
+                self.store.save_best(self.state, self._counters(), self.spec_toml,
+                                     self.policy_arrays)
         if self.state.iteration % self.spec.checkpoint.every == 0:
             self.checkpoint()
 

@@ -22,7 +22,7 @@ class RecordingReporter:
     def start(self, info):
         self.info = info
 
-    def iteration(self, row):
+    def iteration(self, row, counters):
         self.rows.append(row)
 
     def warn(self, message):

@@ -12,7 +12,7 @@ from conftest import ES, RecordingReporter, small_spec, tiny_job_text
 ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip install 'escli[ray]')")
 
 from escli.checkpoint import CheckpointStore  # noqa: E402
-from escli.spec import with_changes  # noqa: E402
+from escli.spec import override  # noqa: E402
 from escli.train import resume_run, run_dir_for, start_run  # noqa: E402
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
@@ -45,7 +45,7 @@ def cluster():
 def test_ray_gives_the_theta_of_local(tmp_path, cluster):
     spec = small_spec(workers={"backend": "local", "count": 2})
     start_run(spec, tmp_path / "local", RecordingReporter())
-    on_ray = with_changes(spec, workers={"backend": "ray"})
+    on_ray = override(spec, {"workers.backend": "ray"})
     start_run(on_ray, tmp_path / "ray", RecordingReporter())
     assert theta(spec, tmp_path / "local").tobytes() == theta(spec, tmp_path / "ray").tobytes()
 
@@ -53,8 +53,8 @@ def test_ray_gives_the_theta_of_local(tmp_path, cluster):
 class KillAnActor(RecordingReporter):
     """Kills one rollout actor's process (SIGKILL) after the second iteration."""
 
-    def iteration(self, row):
-        super().iteration(row)
+    def iteration(self, row, counters):
+        super().iteration(row, counters)
         if row["iteration"] == 2:
             pids = [int(p.name) for p in Path("/proc").iterdir() if p.name.isdigit()
                     and b"ray::_Actor" in _cmdline(p)]
@@ -74,7 +74,7 @@ def test_a_killed_actor_is_replaced_and_theta_is_unchanged(tmp_path, cluster):
     reporter = KillAnActor()
     start_run(spec, tmp_path / "killed", reporter)
     assert any("Ray rollout actor" in w and "restarted" in w for w in reporter.warnings)
-    start_run(with_changes(spec, workers={"backend": "serial"}), tmp_path / "calm",
+    start_run(override(spec, {"workers.backend": "serial"}), tmp_path / "calm",
               RecordingReporter())
     assert theta(spec, tmp_path / "killed").tobytes() == theta(spec, tmp_path / "calm").tobytes()
 
@@ -82,7 +82,7 @@ def test_a_killed_actor_is_replaced_and_theta_is_unchanged(tmp_path, cluster):
 def test_resume_moves_between_backends(tmp_path, cluster):
     spec = small_spec(budget={"iterations": 4}, checkpoint={"every": 2, "keep": 2})
     start_run(spec, tmp_path / "once", RecordingReporter())
-    start_run(with_changes(spec, budget={"iterations": 2}), tmp_path / "moved",
+    start_run(override(spec, {"budget.iterations": 2}), tmp_path / "moved",
               RecordingReporter())
     run = run_dir_for(spec, tmp_path / "moved")
     resume_run(run, RecordingReporter(), iterations=4, overrides=['workers.backend="ray"'])

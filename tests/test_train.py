@@ -9,7 +9,7 @@ from conftest import small_spec
 from escli.checkpoint import CheckpointStore
 from escli.errors import UsageError
 from escli.runlog import TIME_COLUMNS, ProgressLog
-from escli.spec import with_changes
+from escli.spec import override
 from escli.train import resume_run, run_dir_for, start_run
 
 
@@ -48,7 +48,7 @@ def test_exact_resume(tmp_path, reporter):
     spec = small_spec(budget={"iterations": 6}, checkpoint={"every": 4, "keep": 2})
     start_run(spec, tmp_path / "once", reporter)
     # the same job, stopped at 3 (a checkpoint is written when the budget ends), then resumed
-    start_run(with_changes(spec, budget={"iterations": 3}), tmp_path / "twice", reporter)
+    start_run(override(spec, {"budget.iterations": 3}), tmp_path / "twice", reporter)
     run_dir = run_dir_for(spec, tmp_path / "twice")
     (run_dir / "job.toml").write_text((run_dir / "job.toml").read_text().replace(
         "iterations = 3", "iterations = 6"))
@@ -63,7 +63,7 @@ def test_resume_after_a_lost_iteration_recomputes_it(tmp_path, reporter):
     spec = small_spec(budget={"iterations": 4}, checkpoint={"every": 2, "keep": 3})
     start_run(spec, tmp_path / "once", reporter)
     run_dir = run_dir_for(spec, tmp_path / "crashed")
-    start_run(with_changes(spec, budget={"iterations": 3}), tmp_path / "crashed", reporter)
+    start_run(override(spec, {"budget.iterations": 3}), tmp_path / "crashed", reporter)
     (run_dir / "checkpoints" / "ckpt-00000003.npz").unlink()  # as if killed before writing it
     (run_dir / "job.toml").write_text((run_dir / "job.toml").read_text().replace(
         "iterations = 3", "iterations = 4"))
