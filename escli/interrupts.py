@@ -27,8 +27,8 @@ class Signalled(BaseException):
 
 class StopSignals:
     """SIGINT and SIGTERM raise `Signalled` in the loop, except inside `critical()`, where they
-    wait until the section ends. A second SIGINT exits at once: every file is written
-    atomically, so nothing already on disk is damaged."""
+    wait until the section ends. A second signal (SIGINT or SIGTERM) exits at once: every file
+    is written atomically, so nothing already on disk is damaged."""
 
     def __init__(self):
         self.depth, self.pending, self.seen = 0, None, False
@@ -44,7 +44,7 @@ class StopSignals:
             signal.signal(sig, handler)
 
     def _handle(self, signum, frame) -> None:
-        if self.seen and signum == signal.SIGINT:
+        if self.seen:
             os._exit(128 + signum)
         self.seen = True
         if self.depth:

@@ -61,6 +61,8 @@ def rollout(
     ret, t, limit = 0.0, 0, max_steps if max_steps is not None else math.inf
     dot = np.dot if np.ndim(obs) == 1 else _flat_dot  # NaN/inf anywhere makes obs·obs non-finite
     isfinite, act, step = math.isfinite, policy.act, env.step
+    if not isfinite(dot(obs, obs)):  # a reset state that is already broken
+        limit, ret = 0, math.nan
     while t < limit:
         if collect_obs:
             obs_sum += obs

@@ -26,13 +26,20 @@ class _Table(BaseModel):
 
 
 class EnvSpec(_Table):
-    """`[env]`: which gymnasium environment to build."""
+    """`[env]`: which gymnasium environment to build, and how (Atari preprocessing)."""
 
-    id: str = Field(description="any registered gymnasium id, e.g. 'Hopper-v5' or 'ALE/Pong-v5' "
-                    "(required)")
-    kwargs: dict[str, Any] = Field(default_factory=dict, description="passed to gymnasium.make")
-    frame_skip: int = Field(4, ge=1, description="Atari only: agent steps repeat the action")
-    noop_max: int = Field(30, ge=0, description="Atari only: up to this many no-ops at reset")
+    id: str = Field(description="environment; an unknown id is an error that lists close matches. "
+                    "`module:Id` (gymnasium's syntax) imports `module` first, which registers `Id`: "
+                    "the way to train on your own environment")
+    kwargs: dict[str, Any] = Field(
+        default_factory=dict, description="keyword arguments passed to `gymnasium.make`; for Atari "
+        "they are applied on top of the raw-environment settings below and can replace them (a raw "
+        "`frameskip` other than 1 is refused by `AtariPreprocessing` when `frame_skip` > 1)")
+    frame_skip: int = Field(4, ge=1, description="Atari only: emulator frames per agent step; the "
+                            "action is repeated for each of them")
+    noop_max: int = Field(30, ge=0, description="Atari only: each reset is followed by 1 to "
+                          "`noop_max` no-op frames, the number drawn at random (seeded by the reset "
+                          "seed); 0 = none")
 
     @property
     def is_atari(self) -> bool:
@@ -47,17 +54,25 @@ class EnvSpec(_Table):
 class PolicySpec(_Table):
     """`[policy]`: the network mapping normalised observations to actions."""
 
-    kind: Literal["mlp", "cnn"] = "mlp"
-    hidden: list[int] = Field(default_factory=lambda: [64, 64])
-    activation: Literal["tanh", "relu", "elu"] = "tanh"
-    action: Literal["continuous", "bins", "categorical"] = "continuous"
-    bins: int = Field(10, ge=2)
-    action_noise_std: float = Field(0.0, ge=0.0)
-    network: Literal["a3c", "dqn"] = Field("a3c", description="cnn only: Mnih 2016 or 2015")
+    kind: Literal["mlp", "cnn"] = Field(
+        "mlp", description="network type. `mlp` needs a flat `Box` observation space. `cnn` needs "
+        "stacked frames (C, H, W), i.e. an `ALE/` environment, and `action = \"categorical\"`")
+    hidden: list[int] = Field(default_factory=lambda: [64, 64], description="mlp only: hidden "
+                              "layer sizes; `[]` gives a linear policy")
+    activation: Literal["tanh", "relu", "elu"] = Field("tanh", description="mlp only: "
+                                                       "hidden-layer nonlinearity")
+    action: Literal["continuous", "bins", "categorical"] = Field(
+        "continuous", description="action head (see below)")
+    bins: int = Field(10, ge=2, description="values per action dimension, for `action = \"bins\"`")
+    action_noise_std: float = Field(0.0, ge=0.0, description="Gaussian noise added to the actions "
+                                    "of perturbed training rollouts (never during evaluation); "
+                                    "needs `action = \"continuous\"`")
+    network: Literal["a3c", "dqn"] = Field("a3c", description="cnn only: the network (below)")
     vbn: bool = Field(True, description="cnn only: virtual batch normalisation")
-    vbn_batch: int = Field(128, ge=2, description="cnn only: reference batch size")
-    vbn_ref_prob: float = Field(0.01, gt=0.0, le=1.0, description="cnn only: probability that "
-                                "a random-action frame joins the reference batch")
+    vbn_batch: int = Field(128, ge=2, description="cnn only: observations in the VBN reference "
+                           "batch")
+    vbn_ref_prob: float = Field(0.01, gt=0.0, le=1.0, description="cnn only: probability that a "
+                                "frame seen while the reference batch is collected is kept")
 
     @model_validator(mode="after")
     def _check(self) -> PolicySpec:
@@ -80,40 +95,53 @@ CAP_MODES = ("env", "grow", "adaptive")
 class ESSpec(_Table):
     """`[es]`: the strategy's hyperparameters (defaults: the paper's reference-code MuJoCo settings)."""
 
-    population: int = Field(40, ge=1, description="antithetic pairs per iteration")
-    sigma: float = Field(0.02, gt=0.0)
-    learning_rate: float = Field(0.01, gt=0.0)
-    optimizer: Literal["adam", "sgd"] = "adam"
-    momentum: float = Field(0.9, ge=0.0, lt=1.0)
-    l2_coeff: float = Field(0.005, ge=0.0)
-    fitness_shaping: Literal["centered_ranks", "none"] = "centered_ranks"
+    population: int = Field(40, ge=1, description="antithetic pairs per iteration "
+                            "(2 × `population` rollouts)")
+    sigma: float = Field(0.02, gt=0.0, description="noise standard deviation σ")
+    learning_rate: float = Field(0.01, gt=0.0, description="optimiser step size")
+    optimizer: Literal["adam", "sgd"] = Field("adam", description="Adam (β₁ 0.9, β₂ 0.999, "
+                                              "ε 1e-8), or SGD with heavy-ball momentum")
+    momentum: float = Field(0.9, ge=0.0, lt=1.0, description="SGD momentum (ignored by Adam)")
+    l2_coeff: float = Field(0.005, ge=0.0, description="weight decay: the optimiser minimises "
+                            "−ĝ + `l2_coeff`·θ")
+    fitness_shaping: Literal["centered_ranks", "none"] = Field(
+        "centered_ranks", description="rank all 2n returns jointly, scaled to [−0.5, 0.5], or use "
+        "raw returns")
     obs_norm_prob: float = Field(0.01, ge=0.0, le=1.0, description="probability that one "
-                                 "rollout (each member of a pair on its own, as in the reference "
-                                 "code's calc_obstat_prob) records observation statistics")
+                                 "training rollout adds its observations to the normalisation "
+                                 "statistics; each rollout (both members of a pair) is drawn on its "
+                                 "own, as the reference code's `calc_obstat_prob`")
     obs_norm_min: int = Field(0, ge=0, description="at least this many rollouts per iteration "
-                              "record observation statistics (more are flagged at random when "
-                              "obs_norm_prob gives fewer); 0 = the reference's rule alone")
+                              "record statistics: when the draws above flag fewer, more are chosen "
+                              "at random from the iteration's stream. 0 = the reference's rule "
+                              "alone")
     episode_cap: str | int = Field(
-        "env", description="training rollouts' step limit: 'env' (the environment's own, as the "
-        "reference's released configs), 'grow' (the reference's adaptive rule: start at "
-        "cap_initial and multiply by cap_ratio when at least cap_threshold of the rollouts hit "
-        "it; never shrinks), 'adaptive' (twice the last iteration's mean length; can shrink) or a "
-        "fixed number of agent steps. Never applies to evaluation")
-    cap_initial: int = Field(1000, ge=1, description="'grow' only: the first cap (the "
-                             "reference's T0)")
-    cap_threshold: float = Field(0.5, gt=0.0, le=1.0, description="'grow' only: the fraction "
-                                 "of an iteration's rollouts that must end at the cap for it to "
-                                 "grow (the reference's thr)")
-    cap_ratio: float = Field(2.0, gt=1.0, description="'grow' only: the factor the cap grows "
-                             "by (the reference's ratio)")
+        "env", description="cap on training rollouts only; evaluations are never capped. `env`: "
+        "the environment's own limit only (the reference's released configurations, "
+        "`env_default`); `grow`: the reference code's `adaptive:T0,thr,ratio` rule with the three "
+        "keys below (it never shrinks); `adaptive`: twice the previous iteration's mean rollout "
+        "length (the first iteration uses the environment's own limit; it can shrink when rollouts "
+        "get shorter); an integer: a fixed number of agent steps (the Atari jobs use 5000). The "
+        "environment's own limit always applies as well")
+    cap_initial: int = Field(1000, ge=1, description="`grow` only: the cap of the first iteration "
+                             "(the reference's T0)")
+    cap_threshold: float = Field(0.5, gt=0.0, le=1.0, description="`grow` only: when at least "
+                                 "this fraction of an iteration's rollouts end exactly at the cap, "
+                                 "the cap grows (the reference's thr)")
+    cap_ratio: float = Field(2.0, gt=1.0, description="`grow` only: the factor it grows by, "
+                             "rounded down to a whole step (the reference's ratio)")
     pair_seeds: Literal["independent", "shared"] = Field(
-        "independent", description="reset seeds of a pair's two rollouts: 'independent' (each "
-        "its own, as the reference code) or 'shared' (common random numbers: both members "
-        "start from the same state)")
-    noise_table_size: int = Field(2**25, ge=1)
-    noise_seed: int = Field(123, ge=0)
+        "independent", description="reset seeds of a pair's two rollouts: `independent`, each its "
+        "own, as the reference code; `shared`, both from the same seed (common random numbers, "
+        "which lowers the variance of F(θ+σε) − F(θ−σε)). `es report` names which one each "
+        "Table 1 row used")
+    noise_table_size: int = Field(2**25, ge=1, description="float32 entries in the shared noise "
+                                  "table (128 MiB by default)")
+    noise_seed: int = Field(123, ge=0, description="seed of the noise table (separate from the "
+                            "run seed)")
     noise_cache: bool = Field(True, description="keep the table in a memory-mapped cache file "
-                              "($ESCLI_CACHE_DIR or ~/.cache/escli) so later runs map it at once")
+                              "(`$ESCLI_CACHE_DIR` or `~/.cache/escli`) so later runs map it at "
+                              "once")
 
     @model_validator(mode="after")
     def _check(self) -> ESSpec:
@@ -127,9 +155,12 @@ class ESSpec(_Table):
 class BudgetSpec(_Table):
     """`[budget]`: when to stop; 0 means no limit. Training stops at the first limit reached."""
 
-    timesteps: int = Field(0, ge=0)
-    iterations: int = Field(0, ge=0)
-    wall_seconds: float = Field(0.0, ge=0.0)
+    timesteps: int = Field(0, ge=0, description="total agent steps (environment steps; for Atari "
+                           "each is `frame_skip` frames), evaluation steps and the VBN "
+                           "reference-batch collection included")
+    iterations: int = Field(0, ge=0, description="total updates")
+    wall_seconds: float = Field(0.0, ge=0.0, description="total wall-clock seconds, summed across "
+                                "resumes")
 
     @model_validator(mode="after")
     def _check(self) -> BudgetSpec:
@@ -139,30 +170,42 @@ class BudgetSpec(_Table):
 
 
 class WorkersSpec(_Table):
-    """`[workers]`: how rollouts are run."""
+    """`[workers]`: how and where rollouts are run."""
 
-    count: int = Field(0, ge=0, description="0 = all cores")
-    backend: Literal["local", "serial", "ray"] = "local"
-    address: str = Field("", description="ray only: cluster to join ('auto', 'ray://host:port', "
-                         "'host:port'); empty = start a local instance on loopback")
-    dashboard: bool = Field(False, description="ray only: start Ray's dashboard")
-    task_timeout: float = Field(600.0, ge=0.0, description="s a task may run before its worker "
-                                "counts as hung and is replaced; 0 = no limit")
-    task_retries: int = Field(2, ge=0, description="times one task may lose its worker before "
-                              "the run stops")
+    count: int = Field(0, ge=0, description="worker processes for `local`; 0 = every core this "
+                       "process may use")
+    backend: Literal["local", "serial", "ray"] = Field(
+        "local", description="`local`: spawned worker processes; `serial`: in the main process, "
+        "one rollout after another (ignores `count`); `ray`: rollout actors on a Ray cluster (needs "
+        "`pip install 'escli[ray]'`; `count` 0 = one actor per CPU of the cluster)")
+    address: str = Field("", description="`ray` only: the cluster to join (`auto`, "
+                         "`ray://host:port`, `host:port`); empty starts a local Ray instance with "
+                         "this machine's cores, on 127.0.0.1")
+    dashboard: bool = Field(False, description="`ray` only: start Ray's dashboard (off unless "
+                            "asked for)")
+    task_timeout: float = Field(600.0, ge=0.0, description="seconds one task (a pair of rollouts, "
+                                "or one evaluation episode) may run before its worker counts as "
+                                "hung: it is killed and replaced, and the task runs again; 0 = no "
+                                "limit. It must exceed the longest task, e.g. for Atari a full "
+                                "evaluation episode (up to 27,000 agent steps with frame skip 4)")
+    task_retries: int = Field(2, ge=0, description="times one task may lose its worker (crash or "
+                              "hang) and be run again; one more and the run stops, since the "
+                              "environment fails deterministically")
 
 
 class EvalSpec(_Table):
-    """`[eval]`: evaluation of the unperturbed θ, without action noise."""
+    """`[eval]`: evaluation of the unperturbed θ, without action noise and without the training
+    cap, with the environment's own limit only."""
 
-    every: int = Field(5, ge=0, description="iterations between evaluations; 0 = never")
+    every: int = Field(5, ge=0, description="evaluate after every update whose number is a "
+                       "multiple of `every`; 0 = never")
     episodes: int = Field(5, ge=1, description="episodes per evaluation")
-    initial: bool = Field(True, description="also evaluate θ0, before the first update "
-                          "(progress.csv row 0), so a level an untrained policy already "
-                          "reaches is credited at the start")
+    initial: bool = Field(True, description="also evaluate θ₀ before the first update (row 0 of "
+                          "`progress.csv`), so a level an untrained policy already reaches is "
+                          "credited at the start of the curve")
     early: int = Field(0, ge=0, description="also evaluate after each of the first `early` "
-                       "updates, so early crossings of a score are resolved (0 = only every "
-                       "`every`)")
+                       "updates, so that early crossings of a score are resolved (a HalfCheetah "
+                       "iteration is 80,000 steps)")
 
     def due(self, iteration: int) -> bool:
         """Whether the θ after `iteration` updates is evaluated."""
@@ -174,22 +217,27 @@ class EvalSpec(_Table):
 class CheckpointSpec(_Table):
     """`[checkpoint]`: how often to write one and how many to keep."""
 
-    every: int = Field(10, ge=1)
-    keep: int = Field(3, ge=1)
+    every: int = Field(10, ge=1, description="write a periodic checkpoint after every update "
+                       "whose number is a multiple of `every`")
+    keep: int = Field(3, ge=1, description="periodic checkpoints to keep; older ones are deleted")
 
 
 class JobSpec(_Table):
-    """A whole job file."""
+    """A whole job file: the top-level keys, then one table per section."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-    seed: int = Field(0, ge=0)
-    env: EnvSpec
-    policy: PolicySpec = PolicySpec()
-    es: ESSpec = ESSpec()
-    budget: BudgetSpec
-    workers: WorkersSpec = WorkersSpec()
-    eval: EvalSpec = EvalSpec()
-    checkpoint: CheckpointSpec = CheckpointSpec()
+    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", description="run name, the results "
+                      "subdirectory: runs go to `OUT/<name>/seed-<seed>/`")
+    seed: int = Field(0, ge=0, description="run seed: θ₀, the noise indices, the reset seeds, the "
+                      "observation-statistics draws, the evaluation seeds, the VBN reference batch")
+    env: EnvSpec = Field(description="which environment to train on (required)")
+    policy: PolicySpec = Field(PolicySpec(), description="the policy network and its action head")
+    es: ESSpec = Field(ESSpec(), description="the strategy's hyperparameters")
+    budget: BudgetSpec = Field(description="when training stops (required, with at least one "
+                               "limit)")
+    workers: WorkersSpec = Field(WorkersSpec(), description="how and where rollouts run")
+    eval: EvalSpec = Field(EvalSpec(), description="when θ is evaluated, and on how many episodes")
+    checkpoint: CheckpointSpec = Field(CheckpointSpec(), description="how often checkpoints are "
+                                       "written and how many are kept")
 
 
 def load_spec(path: Path, overrides: list[str] = ()) -> JobSpec:

@@ -8,6 +8,7 @@ an interrupted and resumed run ends with the same θ as an uninterrupted one.
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import time
@@ -99,7 +100,8 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
                           _policy_arrays(cfg))
         reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers,
                                ckpt.state.iteration))
-        return trainer.run()
+        # stopped during θ0's evaluation: iteration 0 is checkpointed but row 0 never written
+        return trainer.run(initial=ckpt.state.iteration == 0 and not log.rows())
 
 
 def check_new_run(spec: JobSpec, out_root: Path) -> Path:
@@ -282,7 +284,8 @@ class Trainer:
                                                      st.obstat.std_o, seeds)
         _count(c, lengths_m)
         c.last_eval, c.last_eval_iteration = float(returns_m.mean()), i
-        improved = c.best_eval is None or c.last_eval > c.best_eval
+        improved = math.isfinite(c.last_eval) and (
+            c.best_eval is None or not math.isfinite(c.best_eval) or c.last_eval > c.best_eval)
         if improved:  # the one place the best evaluation is tracked
             c.best_eval, c.best_iteration = c.last_eval, i
         return returns_m, lengths_m, improved

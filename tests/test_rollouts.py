@@ -59,3 +59,20 @@ def test_rollout_caps_steps_and_sums_the_observations_acted_on():
     np.testing.assert_allclose(ep.obs_sum_o, np.sum(seen, axis=0))
     np.testing.assert_allclose(ep.obs_sumsq_o, np.sum(np.square(seen), axis=0))
     env.close()
+
+
+class _BrokenReset(gym.Wrapper):
+    """InvertedPendulum-v5 whose reset state is NaN, as a broken simulator's would be."""
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return np.full_like(obs, np.nan), info
+
+
+def test_a_non_finite_reset_state_is_a_nan_return_without_a_step():
+    env, policy = _pendulum()
+    broken = _BrokenReset(env)
+    ep = rollout(broken, policy, seed=0, max_steps=50, collect_obs=True)
+    assert np.isnan(ep.ret) and ep.length == 0
+    assert not ep.obs_sum_o.any()  # nothing reached the statistics
+    env.close()

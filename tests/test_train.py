@@ -71,6 +71,36 @@ def test_resume_after_a_lost_iteration_recomputes_it(tmp_path, reporter):
     assert_same_run(final(run_dir_for(spec, tmp_path / "once")), final(run_dir))
 
 
+def test_a_run_stopped_during_theta0s_evaluation_resumes_with_row_0(tmp_path, reporter,
+                                                                    monkeypatch):
+    """A signal during θ0's evaluation: the loop checkpoints iteration 0 without row 0, and
+    `es resume` evaluates θ0 then, so the run is the uninterrupted one."""
+    import signal
+
+    from escli import train
+    from escli.errors import Interrupted
+    from escli.interrupts import Signalled
+
+    spec = small_spec(budget={"iterations": 2})
+    start_run(spec, tmp_path / "once", reporter)
+    real = train.Trainer._evaluate_if_due
+
+    def interrupted(self, st, c):
+        if st.iteration == 0:
+            raise Signalled(signal.SIGTERM)
+        return real(self, st, c)
+
+    monkeypatch.setattr(train.Trainer, "_evaluate_if_due", interrupted)
+    with pytest.raises(Interrupted):
+        start_run(spec, tmp_path / "stopped", reporter)
+    monkeypatch.setattr(train.Trainer, "_evaluate_if_due", real)
+    run_dir = run_dir_for(spec, tmp_path / "stopped")
+    assert ProgressLog(run_dir / "progress.csv").rows() == []
+    resume_run(run_dir, reporter)
+    assert_same_run(final(run_dir_for(spec, tmp_path / "once")), final(run_dir))
+    assert [int(r["iteration"]) for r in final(run_dir)[1]] == [0, 1, 2]
+
+
 def test_train_refuses_an_existing_run(tmp_path, reporter):
     spec = small_spec(budget={"iterations": 1})
     start_run(spec, tmp_path, reporter)
