@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from escli import paper, rundir
-from escli.errors import UsageError
+from escli.errors import SpecError, UsageError
 from escli.rundir import atomic_write
 from escli.spec import from_toml
 
@@ -82,7 +82,7 @@ def find_runs(results_dir: Path, warnings: list[str]) -> list[Run]:
     for run_dir in rundir.find_runs(results_dir):
         try:
             runs.append(load_run(run_dir))
-        except (OSError, ValueError, KeyError) as e:
+        except (OSError, ValueError, KeyError, SpecError) as e:
             warnings.append(f"{run_dir}: skipped, unreadable run ({e})")
     return runs
 

@@ -185,3 +185,12 @@ def test_report_does_not_import_the_environments():
     r = subprocess.run([sys.executable, "-c", "import sys, escli.report; "
                         "assert 'gymnasium' not in sys.modules"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_a_run_whose_job_no_longer_validates_is_skipped_with_a_warning(tmp_path):
+    fake_run(tmp_path, 0, [(100_000, 300.0), (200_000, 600.0)])
+    bad = fake_run(tmp_path, 1, [(100_000, 300.0)])
+    (bad / "job.toml").write_text('name = "ip"\n[es]\nsigmaa = 1.0\n')
+    out = report.build(tmp_path)
+    assert any("seed-1" in w and "skipped, unreadable run" in w for w in out.warnings)
+    assert {r["seeds"] for r in read_csv(tmp_path / "report" / "table1.csv")} == {"1"}
