@@ -40,14 +40,17 @@ BASE = {
     "eval.every": "2", "eval.early": "0", "eval.initial": "true", "eval.episodes": "5",
     "checkpoint.every": "20", "checkpoint.keep": "1",
 }
-VARIANTS = {  # name → (what changes, the overrides on top of BASE)
-    "reference": ("the reference code's behaviour (the base)", {}),
+VARIANTS = {  # name → (what changes, the overrides on top of BASE, the jobs it applies to)
+    "reference": ("the reference code's behaviour (the base)", {}, tuple(ENVS)),
     "shared-seeds": ("es.pair_seeds = 'shared' (common random numbers)",
-                     {"es.pair_seeds": "shared"}),
+                     {"es.pair_seeds": "shared"}, tuple(ENVS)),
     "adaptive-cap": ("es.episode_cap = 'adaptive' (2 × last mean length)",
-                     {"es.episode_cap": "adaptive"}),
+                     {"es.episode_cap": "adaptive"}, tuple(ENVS)),
     "obs-prob-0.1": ("es.obs_norm_prob = 0.1 (8 recorded rollouts per iteration, not 0.8)",
-                     {"es.obs_norm_prob": "0.1"}),
+                     {"es.obs_norm_prob": "0.1"}, tuple(ENVS)),
+    "action-noise": ("policy.action_noise_std = 0.01 (the reference's humanoid config; "
+                     "continuous actions only, so not Hopper and Swimmer, which use bins)",
+                     {"policy.action_noise_std": "0.01"}, ("walker2d", "half_cheetah")),
 }
 FIXED_BUDGETS = (500_000, 1_000_000, 2_000_000)
 
@@ -78,6 +81,8 @@ def run_all() -> None:
     for seed in SEEDS:  # interleaved, so a slower stretch of the machine hits every variant
         for job in ENVS:
             for variant in VARIANTS:
+                if job not in VARIANTS[variant][2]:
+                    continue
                 path = run_dir(variant, job, seed)
                 if _finished(path):
                     continue
@@ -157,7 +162,7 @@ def write() -> Path:
         "| variant | changes |",
         "|---|---|",
     ]
-    lines += [f"| {name} | {what} |" for name, (what, _) in VARIANTS.items()]
+    lines += [f"| {name} | {what} |" for name, (what, _, _) in VARIANTS.items()]
     for job, env_id in ENVS.items():
         level = trpo_score(env_id, 50)
         lines += ["", f"## {env_id}", "", f"TRPO's 50 % score: {level:g}.", "",
@@ -165,6 +170,8 @@ def write() -> Path:
                   "timesteps to 50 % | wall time (s) |",
                   "|---|---|---|---|---|---|---|"]
         for variant in VARIANTS:
+            if job not in VARIANTS[variant][2]:
+                continue
             ms = [measures(run_dir(variant, job, s), env_id) for s in SEEDS
                   if _finished(run_dir(variant, job, s))]
             if not ms:
