@@ -34,3 +34,24 @@ def test_atari_jobs_are_generated_from_the_template(tmp_path):
     subprocess.run([sys.executable, str(REPO / "jobs" / "make_atari_jobs.py"), str(tmp_path)],
                    check=True, capture_output=True)
     assert {p.name: p.read_text() for p in tmp_path.glob("*.toml")} == shipped
+
+
+TABLE1 = ["inverted_pendulum", "inverted_double_pendulum", "swimmer", "half_cheetah", "hopper",
+          "walker2d"]
+
+
+def test_table1_jobs_share_one_set_of_hyperparameters_and_the_budget_rule():
+    """As the paper: one set for all six, only the action head differs (bins for hopping and
+    swimming); each budget is 1.25 × the paper's ES timesteps to TRPO's final score."""
+    from escli import paper
+
+    specs = {name: load_spec(REPO / "jobs" / f"{name}.toml") for name in TABLE1}
+    assert len({s.es for s in specs.values()}) == 1
+    assert len({s.eval for s in specs.values()}) == 1
+    assert {n for n, s in specs.items() if s.policy.action == "bins"} == {"swimmer", "hopper"}
+    assert len({(s.policy.hidden[0], s.policy.activation, len(s.policy.hidden))
+                for s in specs.values()}) == 1
+    for name, s in specs.items():
+        (full,) = [lv for lv in paper.levels_for(s.env.id) if lv.progress_pct == 100]
+        assert s.budget.timesteps == int(1.25 * full.es_timesteps), name
+        assert s.seed == 0 and s.name == name
