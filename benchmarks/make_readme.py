@@ -31,7 +31,8 @@ def _groups(rows: list[dict]) -> list[list[dict]]:
     return out
 
 
-def main() -> None:
+def render() -> str:
+    """The README's text from the recorded results."""
     lines = ["# Benchmarks", "",
              "Every figure below was printed by the script named above it and recorded in",
              "`benchmarks/results/<name>.json`; this file is generated from those records by",
@@ -56,7 +57,11 @@ def main() -> None:
             lines.append("")
         lines += [f"**Ratio, {rec['ratio_label']}: {rec['ratio']:.3f}** "
                   f"({TARGETS[name]}).", ""]
-    (HERE / "README.md").write_text("\n".join(lines))
+    return "\n".join(lines)
+
+
+def main() -> None:
+    (HERE / "README.md").write_text(render())
     print(f"wrote {HERE / 'README.md'}")
 
 

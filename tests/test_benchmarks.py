@@ -19,3 +19,4 @@ def test_benchmark_smoke_run(name):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.strip().splitlines()[-1].startswith("ratio ")
+

@@ -59,3 +59,16 @@ def test_every_field_has_a_description(model):
     missing = [name for name, info in model.model_fields.items()
                if not (info.description or "").strip()]
     assert not missing, f"{model.__name__}: fields without a description: {missing}"
+
+
+def test_benchmarks_readme_is_what_make_readme_writes():
+    """benchmarks/README.md is generated from benchmarks/results/*.json, never edited."""
+    bench = Path(__file__).resolve().parents[1] / "benchmarks"
+    spec = importlib.util.spec_from_file_location("make_readme", bench / "make_readme.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(bench))
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(bench))
+    assert (bench / "README.md").read_text() == module.render()
