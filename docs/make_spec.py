@@ -154,7 +154,7 @@ Virtual batch normalisation (`vbn = true`, section 2.2 of the paper) works as fo
   checkpointed. Actions are drawn uniformly at random, and each observation is kept with
   probability `vbn_ref_prob` until `vbn_batch` have been kept. The reset seeds, the actions and
   the keep draws all come from the run seed (stream 3, see
-  [Conventions and determinism](../README.md#conventions-and-determinism)). That takes
+  [Conventions and determinism](cli.md#conventions-and-determinism)). That takes
   `vbn_batch / vbn_ref_prob` agent steps on average, 12,800 with the defaults. These steps count
   in `timesteps` and in the budget.
 - **Where it is stored.** The batch is stored in every checkpoint, as the array
@@ -182,7 +182,7 @@ budget for a run.
 Row `i` of `progress.csv` holds the θ after `i` updates. It is evaluated when `i = 0` and
 `initial` is true (θ₀), when `1 <= i <= early`, or when `every` is not 0 and divides `i`. An
 evaluation's reset seeds come from stream 1 of the run seed (see
-[Conventions and determinism](../README.md#conventions-and-determinism)), and its agent steps
+[Conventions and determinism](cli.md#conventions-and-determinism)), and its agent steps
 count in `timesteps` and in the budget. `checkpoints/best.npz` is rewritten whenever an
 evaluation's mean return beats the best one so far.
 """,
