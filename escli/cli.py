@@ -142,12 +142,28 @@ def evaluate(
     save: Annotated[bool, typer.Option(
         "--save", help="Also write evaluation.json into the checkpoint's run directory "
         "(always done when CHECKPOINT is a run directory); `es report` reads it.")] = False,
+    video: Annotated[Path | None, typer.Option(
+        help="Also render the episodes into this .mp4 or .gif file (same episodes, same "
+        "returns).")] = None,
+    video_size: Annotated[str | None, typer.Option(
+        metavar="WxH", help="Video frame size (default: 480x360 for MuJoCo, the native "
+        "160x210 for Atari).")] = None,
+    fps: Annotated[float | None, typer.Option(
+        help="Video frame rate (default: the env's render_fps for MuJoCo, 60/frame_skip for "
+        "Atari).")] = None,
+    max_steps: Annotated[int | None, typer.Option(
+        min=1, help="Record at most N steps of each episode (default: all; 500 for a .gif); "
+        "the episodes still run to their end.")] = None,
 ) -> None:
     """Evaluate a checkpoint's θ: full episodes, no noise, the same rollout code as training."""
     from escli import evaluate as ev
+    from escli.video import recorder_for
 
-    result = ev.evaluate(checkpoint, episodes, seed,
+    recorder = recorder_for(video, video_size, fps, max_steps)  # bad --video: exit 2, now
+    result = ev.evaluate(checkpoint, episodes, seed, recorder=recorder,
                          warn=lambda m: _err.print(Text(f"warning: {m}", style="yellow")))
+    if recorder is not None:
+        _err.print(Text(f"wrote {recorder.summary()}"), soft_wrap=True)
     from escli.rundir import run_dir_of
 
     run_dir = run_dir_of(result.checkpoint) if checkpoint.is_dir() or save else None
@@ -173,6 +189,10 @@ def report(
         help="Directory searched for runs (job.toml + progress.csv).")] = Path("results"),
     out: Annotated[Path | None, typer.Option(
         help="Where to write the report (default: RESULTS_DIR/report).")] = None,
+    videos: Annotated[bool, typer.Option(
+        "--videos", help="Also render a short GIF (300 steps of one episode) of each "
+        "Table 1 / Table 2 group's checkpoints/best.npz (seed 0, else the lowest seed) into "
+        "figures/, shown beside its curve in index.md.")] = False,
 ) -> None:
     """Tables 1 and 2 of the paper from your runs, with learning curves (markdown, CSV, PNG, SVG)."""
     import sys
@@ -181,7 +201,7 @@ def report(
 
     from escli.report import build
 
-    result = build(results_dir, out, command="es " + " ".join(sys.argv[1:]))
+    result = build(results_dir, out, command="es " + " ".join(sys.argv[1:]), videos=videos)
     console = Console(width=max(Console().width, 180))  # wide tables stay readable in logs
     for table in result.tables:
         if not table.rows:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -15,6 +17,9 @@ from escli.errors import CheckpointError, UsageError
 from escli.policies import make_policy
 from escli.rollouts import rollout
 from escli.spec import from_toml
+
+if TYPE_CHECKING:
+    from escli.video import Recorder
 
 
 @dataclass(frozen=True)
@@ -64,12 +69,17 @@ def find_checkpoint(path: Path, warn=lambda msg: None) -> Checkpoint:
     return load(path)
 
 
-def evaluate(path: Path, episodes: int, seed: int = 0, warn=lambda msg: None) -> Evaluation:
+def evaluate(path: Path, episodes: int, seed: int = 0, warn=lambda msg: None,
+             recorder: Recorder | None = None) -> Evaluation:
     """Run `episodes` full episodes: no action noise, no training cap, only the environment's
-    own limit (for Atari, 108,000 frames with up to `noop_max` random no-ops at the start)."""
+    own limit (for Atari, 108,000 frames with up to `noop_max` random no-ops at the start).
+
+    With a `recorder` (escli.video) the episodes are also rendered into its file: the
+    environment is made with `render_mode="rgb_array"` and wrapped, the episodes are the same.
+    """
     ckpt = find_checkpoint(path, warn)
     spec = from_toml(ckpt.spec_toml, f"{ckpt.path} (embedded job spec)")
-    env, limit = make_rollout_env(spec.env)
+    env, limit = make_rollout_env(spec.env if recorder is None else recorder.env_spec(spec.env))
     try:
         policy = make_policy(spec.policy, env.observation_space, env.action_space,
                              ckpt.reference_batch)
@@ -82,7 +92,10 @@ def evaluate(path: Path, episodes: int, seed: int = 0, warn=lambda msg: None) ->
         policy.bind(np.array(theta_d, np.float32))
         policy.set_obs_norm(ckpt.state.obstat.mean_o, ckpt.state.obstat.std_o)
         seeds = np.random.default_rng(seed).integers(0, 2**31 - 1, episodes)
-        eps = [rollout(env, policy, seed=int(s), max_steps=limit) for s in seeds]
+        recording = (contextlib.nullcontext(env) if recorder is None
+                     else recorder.recording(env, spec.env, episodes, limit))
+        with recording as episode_env:
+            eps = [rollout(episode_env, policy, seed=int(s), max_steps=limit) for s in seeds]
     finally:
         env.close()
     return Evaluation(ckpt.path, ckpt.state.iteration, spec.env.id, [e.ret for e in eps],

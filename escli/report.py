@@ -335,8 +335,60 @@ def plot_grid(curves, out_dir: Path) -> list[Path]:
     return files
 
 
-def build(results_dir: Path, out_dir: Path | None = None, command: str = "es report") -> Report:
-    """Find runs, compute both tables, write markdown, CSV, figures and index.md."""
+VIDEO_STEPS = 300  # `es report --videos`: steps recorded of one episode per group
+
+
+def video_runs(groups, warnings: list[str]) -> dict[tuple[str, str], tuple[Run, Path]]:
+    """Per Table 1 / Table 2 group: the run of seed 0 (else the lowest seed) and its best
+    checkpoint, the θ `es report --videos` renders."""
+    from escli.checkpoint import BEST
+
+    chosen = {}
+    for (name, env_id), runs in groups.items():
+        if not (paper.levels_for(env_id) or paper.atari_for(env_id)):
+            continue
+        run = min(runs, key=lambda r: r.seed)
+        best = rundir.checkpoint_dir(run.run_dir) / BEST
+        if best.is_file():
+            chosen[name, env_id] = (run, best)
+        else:
+            warnings.append(f"{run.run_dir}: no checkpoints/{BEST}, so no video")
+    return chosen
+
+
+def render_videos(chosen, out_dir: Path, warnings: list[str]) -> dict[str, tuple[Path, str]]:
+    """A GIF of the first VIDEO_STEPS steps of one episode of each chosen checkpoint, into
+    `out_dir/figures/<job>-<env>.gif`; {figure stem: (gif, caption)}. Imports gymnasium (the
+    rendering code is loaded only here), and checks every environment can render first."""
+    from escli import video
+    from escli.errors import CheckpointError
+    from escli.evaluate import evaluate
+
+    for run, _ in chosen.values():  # a machine that cannot render: exit 2 before any episode
+        job = rundir.job_file(run.run_dir)
+        video.check_rendering(from_toml(job.read_text(encoding="utf-8"), job).env)
+    videos = {}
+    for (name, env_id), (run, best) in chosen.items():
+        stem = f"{name}-{env_id.replace('/', '_')}"
+        path = out_dir / "figures" / f"{stem}.gif"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            result = evaluate(best, 1, seed=0, recorder=video.Recorder(
+                video.VideoOptions(path, max_steps=VIDEO_STEPS)))
+        except CheckpointError as e:
+            warnings.append(f"{best}: no video ({e})")
+            continue
+        length = result.lengths[0]
+        videos[stem] = (path, f"seed {run.seed}, checkpoints/{best.name} (iteration "
+                              f"{result.iteration}): steps 1-{min(length, VIDEO_STEPS)} of an "
+                              f"episode of {length} steps and return {result.returns[0]:.1f}")
+    return videos
+
+
+def build(results_dir: Path, out_dir: Path | None = None, command: str = "es report",
+          videos: bool = False) -> Report:
+    """Find runs, compute both tables, write markdown, CSV, figures and index.md; with
+    `videos`, also a GIF of each Table 1 / Table 2 group's best checkpoint (render_videos)."""
     results_dir = Path(results_dir)
     if not results_dir.is_dir():
         raise UsageError(f"{results_dir}: no such results directory")
@@ -376,8 +428,10 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
         atomic_write(out_dir / "table1_runs.csv", csv_text(tables[2]).encode())
         files += [out_dir / "table1_layout.csv", out_dir / "table1_runs.csv"]
     figures = plot_grid(curves, out_dir) + plot_curves(curves, out_dir)
-    files += figures
-    files.append(_index(out_dir, results_dir, figures, command, len(sum(groups.values(), []))))
+    clips = render_videos(video_runs(groups, warnings), out_dir, warnings) if videos else {}
+    files += figures + [gif for gif, _ in clips.values()]
+    files.append(_index(out_dir, results_dir, figures, command, len(sum(groups.values(), [])),
+                        clips))
     return Report(tables, files, warnings)
 
 
@@ -388,7 +442,16 @@ def _portable(text: str) -> str:
     return " ".join(words)
 
 
-def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, n_runs: int):
+def _video_cell(video: tuple[Path, str] | None) -> str:
+    """The GIF beside a curve (same line: side by side where the page is wide enough)."""
+    if video is None:
+        return ""
+    gif, caption = video
+    return f' ![video: {caption}](figures/{gif.name} "{caption}")'
+
+
+def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, n_runs: int,
+           videos: dict[str, tuple[Path, str]] | None = None):
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "# es report", "",
@@ -401,7 +464,12 @@ def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, 
         "Table 2 (from each run's `evaluation.json`, written by `es evaluate`).", "",
         "## Learning curves", "",
     ]
-    lines += [f"![{p.stem}](figures/{p.name})" for p in figures if p.suffix == ".png"]
+    videos = videos or {}
+    for p in figures:
+        if p.suffix == ".png":
+            lines.append(f"![{p.stem}](figures/{p.name})" + _video_cell(videos.get(p.stem)))
+    lines += [_video_cell(v).lstrip() for stem, v in videos.items()  # groups without a curve
+              if stem not in {p.stem for p in figures}]
     path = out_dir / "index.md"
     atomic_write(path, ("\n".join(lines) + "\n").encode())
     return path
