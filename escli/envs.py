@@ -98,6 +98,9 @@ _PASS_THROUGH = (TimeLimit, OrderEnforcing, PassiveEnvChecker)
 def make_rollout_env(spec: EnvSpec) -> tuple[gym.Env, int | None]:
     """The environment for rollouts, and the step limit the caller must enforce.
 
+    Where `stepping(spec)` is "direct", a MuJoCo environment is stepped by
+    `escli.mujoco_direct` instead of gymnasium's own `step` (the same episodes, bit for bit).
+
     The wrappers `gymnasium.make` adds around a plain environment only check the API, enforce
     reset-before-step, or count steps to truncate: they never change observations, rewards or
     dynamics. Each costs a Python call per step, so rollouts peel them off and enforce the
@@ -108,7 +111,26 @@ def make_rollout_env(spec: EnvSpec) -> tuple[gym.Env, int | None]:
     limit = episode_limit(env)
     while isinstance(env, _PASS_THROUGH):
         env = env.env
-    return env, limit
+    direct = _direct_class(env, spec)
+    return (env if direct is None else direct(env.unwrapped)), limit
+
+
+def _direct_class(env: gym.Env, spec: EnvSpec):
+    if not spec.direct or spec.is_atari or env.unwrapped is not env:
+        return None
+    if "mujoco" not in type(env).__module__:
+        return None
+    from escli.mujoco_direct import direct_class  # imports mujoco: only for MuJoCo envs
+
+    return direct_class(env, spec.kwargs)
+
+
+def stepping(env: gym.Env, spec: EnvSpec) -> str:
+    """How rollouts step `spec`'s environment (`env`, as `make_env` made it): "direct MuJoCo"
+    or "gymnasium"."""
+    while isinstance(env, _PASS_THROUGH):
+        env = env.env
+    return "gymnasium" if _direct_class(env, spec) is None else "direct MuJoCo"
 
 
 def collect_reference_batch(env, size: int, prob: float, rng: np.random.Generator):

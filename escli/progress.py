@@ -35,7 +35,8 @@ class _Base:
         self.info = info
         what = f"resuming at iteration {info.resumed_at}" if info.resumed_at is not None else "new run"
         self.console.print(f"[bold]es train[/] {info.spec.name} · {info.spec.env.id} · "
-                           f"{info.num_params} parameters · {info.workers} workers · {what}\n"
+                           f"{info.num_params} parameters · {info.workers} workers · "
+                           f"{info.stepping} · {what}\n"
                            f"run directory: {info.run_dir}", highlight=False, soft_wrap=True)
 
     def warn(self, message: str) -> None:

@@ -56,6 +56,7 @@ class RunInfo:
     num_params: int
     workers: int
     resumed_at: int | None  # iteration resumed from, None for a new run
+    stepping: str = "gymnasium"  # how rollouts step the environment (envs.stepping)
 
 
 @dataclass(frozen=True)

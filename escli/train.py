@@ -21,7 +21,7 @@ import numpy as np
 from escli import es, rundir
 from escli.backends import Backend, RolloutConfig, default_workers, make_backend
 from escli.checkpoint import CheckpointStore, version_changes
-from escli.envs import collect_reference_batch, make_env
+from escli.envs import collect_reference_batch, make_env, stepping
 from escli.errors import EsError, Interrupted, SpecError, UsageError, WorkerError
 from escli.interrupts import Signalled, StopSignals, disk_errors
 from escli.policies import make_policy
@@ -37,7 +37,7 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
     """Train a new run into `out_root/<name>/seed-<seed>/`; `workers` overrides workers.count."""
     _check_workers(workers)
     run_dir = check_new_run(spec, out_root)
-    policy, cfg, ref_steps = _build(spec)
+    policy, cfg, ref_steps, how = _build(spec)
     state = es.ESState.initial(policy.init_theta(es.init_rng(spec.seed)),
                                policy.obs_dim)
     with _backend(spec, cfg, policy, workers) as backend:
@@ -46,7 +46,7 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
         ProgressLog(rundir.progress_file(run_dir)).create()
         trainer = Trainer(spec, run_dir, backend, state, Counters(timesteps=ref_steps), reporter,
                           _policy_arrays(cfg))
-        reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers, None))
+        reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers, None, how))
         return trainer.run(initial=True)
 
 
@@ -88,7 +88,7 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
     if changed:
         reporter.warn(f"{ckpt.path}: made with other versions ({', '.join(changed)}); the run "
                       "continues, but θ may differ from an uninterrupted run's")
-    policy, cfg, _ = _build(spec, ckpt.reference_batch)
+    policy, cfg, _, how = _build(spec, ckpt.reference_batch)
     if ckpt.state.theta_d.shape != (policy.num_params,):
         raise SpecError(f"{ckpt.path}: θ has {ckpt.state.theta_d.size} parameters but "
                         f"{job} describes a policy with {policy.num_params}")
@@ -99,7 +99,7 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
         trainer = Trainer(spec, run_dir, backend, ckpt.state, Counters(**ckpt.counters), reporter,
                           _policy_arrays(cfg))
         reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers,
-                               ckpt.state.iteration))
+                               ckpt.state.iteration, how))
         # stopped during θ0's evaluation: iteration 0 is checkpointed but row 0 never written
         return trainer.run(initial=ckpt.state.iteration == 0 and not log.rows())
 
@@ -115,11 +115,13 @@ def check_new_run(spec: JobSpec, out_root: Path) -> Path:
 
 
 def _build(spec: JobSpec, reference_batch: np.ndarray | None = None):
-    """The policy (for sizes and θ₀), the workers' config and the environment steps spent
-    collecting a VBN reference batch (0 if none was needed or it was given)."""
+    """The policy (for sizes and θ₀), the workers' config, the environment steps spent
+    collecting a VBN reference batch (0 if none was needed or it was given), and how rollouts
+    will step the environment (`envs.stepping`)."""
     env = make_env(spec.env)
     steps = 0
     try:
+        how = stepping(env, spec.env)
         if spec.policy.needs_reference_batch and reference_batch is None:
             rng = es.reference_batch_rng(spec.seed)
             reference_batch, steps = collect_reference_batch(
@@ -133,7 +135,7 @@ def _build(spec: JobSpec, reference_batch: np.ndarray | None = None):
                         f"policy's {policy.num_params} parameters")
     cfg = RolloutConfig(spec.env, spec.policy, spec.es.sigma, spec.es.noise_seed,
                         spec.es.noise_table_size, reference_batch, spec.es.noise_cache)
-    return policy, cfg, steps
+    return policy, cfg, steps, how
 
 
 def _policy_arrays(cfg: RolloutConfig) -> dict[str, np.ndarray]:

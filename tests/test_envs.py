@@ -11,8 +11,9 @@ from escli.spec import EnvSpec
 
 @pytest.mark.parametrize("env_id", ["Hopper-v5", "HalfCheetah-v5", "InvertedPendulum-v5"])
 def test_fast_path_gives_the_returns_of_plain_gymnasium(env_id):
+    """The wrappers peeled off (the direct MuJoCo stepping has its own conformance test)."""
     plain = gym.make(env_id)
-    fast, limit = make_rollout_env(EnvSpec(id=env_id))
+    fast, limit = make_rollout_env(EnvSpec(id=env_id, direct=False))
     assert limit == plain.spec.max_episode_steps and type(fast) is type(plain.unwrapped)
     rng = np.random.default_rng(0)
     for seed in range(3):
@@ -24,7 +25,7 @@ def test_fast_path_gives_the_returns_of_plain_gymnasium(env_id):
             for a in actions[:limit]:  # we enforce the limit the TimeLimit wrapper would
                 obs, r, terminated, truncated, _ = env.step(a.astype(np.float32))
                 ret, steps = ret + r, steps + 1
-                trace.append(obs)
+                trace.append(obs.copy())
                 if terminated or truncated:
                     break
             results.append((ret, steps, np.array(trace)))

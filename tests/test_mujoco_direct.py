@@ -1,0 +1,97 @@
+"""The direct MuJoCo stepping gives gymnasium's episodes bit for bit (conformance).
+
+Both run side by side from the same seeded resets and the same actions; observations, rewards,
+`terminated` and `truncated` must be equal at every step. Actions come from a seeded uniform
+stream and from a policy-like MLP (θ0 plus noise, bins or continuous heads), which drives the
+body into the falls and the saturations a trained policy produces.
+"""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from escli import mujoco_direct
+from escli.envs import make_rollout_env, stepping
+from escli.policies import make_policy
+from escli.spec import EnvSpec, PolicySpec
+
+ENVS = ["Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Swimmer-v5", "InvertedPendulum-v5",
+        "InvertedDoublePendulum-v5"]
+STEPS = 400  # per episode at most (the env limits are 1000)
+
+
+def _pair(env_id, kwargs=None):
+    kwargs = kwargs or {}
+    reference = gym.make(env_id, **kwargs).unwrapped  # gymnasium's own step
+    direct, _ = make_rollout_env(EnvSpec(id=env_id, kwargs=kwargs))
+    assert isinstance(direct, mujoco_direct.DirectEnv), type(direct)
+    return reference, direct
+
+
+def _same_episode(reference, direct, seed, act):
+    o1, _ = reference.reset(seed=seed)
+    o2, _ = direct.reset(seed=seed)
+    assert np.array_equal(o1, o2)
+    for t in range(STEPS):
+        a = act(o1, t)
+        o1, r1, term1, trunc1, _ = reference.step(a)
+        o2, r2, term2, trunc2, _ = direct.step(a)
+        assert np.array_equal(o1, o2), (seed, t)
+        assert r1 == r2 and type(r1) is type(r2) or float(r1) == float(r2), (seed, t, r1, r2)
+        assert np.float64(r1).tobytes() == np.float64(r2).tobytes(), (seed, t)
+        assert (term1, trunc1) == (term2, trunc2), (seed, t)
+        if term1:
+            return t + 1
+    return STEPS
+
+
+@pytest.mark.parametrize("env_id", ENVS)
+def test_random_actions_give_the_same_episodes(env_id):
+    reference, direct = _pair(env_id)
+    rng = np.random.default_rng(0)
+    space = reference.action_space
+    for seed in range(12):
+        _same_episode(reference, direct, seed, lambda o, t: rng.uniform(
+            space.low, space.high).astype(np.float32))
+    reference.close()
+    direct.close()
+
+
+@pytest.mark.parametrize("env_id", ENVS)
+@pytest.mark.parametrize("action", ["continuous", "bins"])
+def test_policy_like_actions_give_the_same_episodes(env_id, action):
+    reference, direct = _pair(env_id)
+    policy = make_policy(PolicySpec(action=action), reference.observation_space,
+                         reference.action_space)
+    rng = np.random.default_rng(1)
+    theta0 = policy.init_theta(rng)
+    lengths = []
+    for seed in range(4):
+        theta_d = (theta0 + 0.5 * rng.standard_normal(theta0.size)).astype(np.float32)
+        policy.bind(theta_d)
+        policy.begin_episode()
+        lengths.append(_same_episode(reference, direct, 100 + seed,
+                                     lambda o, t: np.asarray(policy.act(o)).copy()))
+    assert sum(lengths) > 4  # the episodes did run
+    reference.close()
+    direct.close()
+
+
+def test_kwargs_it_reads_from_the_instance():
+    kwargs = {"ctrl_cost_weight": 0.01, "healthy_reward": 2.0, "reset_noise_scale": 0.02,
+              "exclude_current_positions_from_observation": False, "frame_skip": 2}
+    reference, direct = _pair("Hopper-v5", kwargs)
+    rng = np.random.default_rng(2)
+    for seed in range(4):
+        _same_episode(reference, direct, seed, lambda o, t: rng.uniform(-1, 1, 3).astype(np.float32))
+
+
+def test_gymnasium_where_not_conformance_tested():
+    assert stepping(gym.make("Hopper-v5"), EnvSpec(id="Hopper-v5")) == "direct MuJoCo"
+    for spec in (EnvSpec(id="Hopper-v5", direct=False), EnvSpec(id="Ant-v5"),
+                 EnvSpec(id="Hopper-v5", kwargs={"xml_file": "hopper.xml"}),
+                 EnvSpec(id="CartPole-v1")):
+        env, _ = make_rollout_env(spec)
+        assert not isinstance(env, mujoco_direct.DirectEnv), spec
+        assert stepping(gym.make(spec.id, **spec.kwargs), spec) == "gymnasium"
+        env.close()
