@@ -195,6 +195,11 @@ class WorkersSpec(_Table):
     task_retries: int = Field(2, ge=0, description="times one task may lose its worker (crash or "
                               "hang) and be run again; one more and the run stops, since the "
                               "environment fails deterministically")
+    batch: int = Field(0, ge=0, description="pairs (or evaluation episodes) per message to a "
+                       "worker, so the master's cost per pair falls on a large cluster; θ is the "
+                       "same whatever it is. 0 = chosen per call: on `ray`, enough for about 4 "
+                       "messages per worker (load balance stays good when long and short "
+                       "episodes mix); on `local` and `serial`, 1")
 
 
 class EvalSpec(_Table):

@@ -50,6 +50,18 @@ def test_ray_gives_the_theta_of_local(tmp_path, cluster):
     assert theta(spec, tmp_path / "local").tobytes() == theta(spec, tmp_path / "ray").tobytes()
 
 
+def test_batched_tasks_give_the_theta_of_unbatched(tmp_path, cluster):
+    """Pairs travel 3 (or the automatic number) to a message; θ is the serial run's."""
+    spec = small_spec(es={"population": 10}, workers={"backend": "serial"})
+    start_run(spec, tmp_path / "serial", RecordingReporter())
+    for batch in (3, 0):
+        on_ray = override(spec, {"workers.backend": "ray", "workers.count": 2,
+                                 "workers.batch": batch})
+        start_run(on_ray, tmp_path / f"ray-{batch}", RecordingReporter())
+        assert theta(spec, tmp_path / "serial").tobytes() == theta(
+            spec, tmp_path / f"ray-{batch}").tobytes()
+
+
 class KillAnActor(RecordingReporter):
     """Kills one rollout actor's process (SIGKILL) after the second iteration."""
 
@@ -70,8 +82,9 @@ def _cmdline(p: Path) -> bytes:
 
 
 def test_a_killed_actor_is_replaced_and_theta_is_unchanged(tmp_path, cluster):
-    spec = small_spec(budget={"iterations": 5}, workers={"backend": "ray", "count": 2})
-    reporter = KillAnActor()
+    spec = small_spec(budget={"iterations": 5}, workers={"backend": "ray", "count": 2,
+                                                          "batch": 2})
+    reporter = KillAnActor()  # a lost actor loses its batches, which run again
     start_run(spec, tmp_path / "killed", reporter)
     assert any("Ray rollout actor" in w and "restarted" in w for w in reporter.warnings)
     start_run(override(spec, {"workers.backend": "serial"}), tmp_path / "calm",

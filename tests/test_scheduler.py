@@ -60,3 +60,25 @@ def test_a_task_that_keeps_killing_workers_stops_the_run():
     t = Scripted(1, script=[0, 0, 0])
     with pytest.raises(WorkerError, match="worker 0 died 3 times on the same task 0"):
         Scheduler(t, 1, task_timeout=0, task_retries=2).execute([0, 1])
+
+
+def test_batches_give_the_same_results_and_fewer_messages():
+    from escli.backends.scheduler import TaskBatch, batch_size
+
+    class Batched(Scripted):
+        def wait(self, timeout):
+            if self.script:
+                return super().wait(timeout)
+            slot = next(s for s, q in self.held.items() if q)
+            batch = self.held[slot].pop(0)
+            assert isinstance(batch, TaskBatch)
+            return [Answer(slot, None, [t * 10 for t in batch.tasks], 0.5)]
+
+    t = Batched(2, script=[1])  # slot 1 dies holding its first batches: they run again whole
+    s = Scheduler(t, 2, task_timeout=0, task_retries=2, batch=3)
+    assert s.execute(list(range(10))) == [10 * i for i in range(10)]
+    sent = [task.tasks for _, task in t.sent]
+    assert sent[:4] == [(0, 1, 2), (3, 4, 5), (6, 7, 8), (9,)]
+    assert len(sent) == 4 + 2  # the two batches slot 1 held, sent again
+    assert batch_size(40, 2, 0, auto_batches=True) == 5 and batch_size(40, 2, 0, False) == 1
+    assert batch_size(5, 8, 0, auto_batches=True) == 1 and batch_size(40, 2, 7, False) == 7

@@ -178,3 +178,12 @@ def test_checkpoints_record_versions_and_resume_warns_when_they_differ(tmp_path,
     monkeypatch.setattr(ck, "software", lambda: other)
     resume_run(run_dir, reporter, iterations=2)
     assert any(f"numpy {np.__version__} → 0.0.1" in w for w in reporter.warnings), reporter.warnings
+
+
+def test_local_batches_give_the_theta_of_serial(tmp_path, reporter):
+    spec = small_spec(es={"population": 7}, workers={"backend": "serial"})
+    start_run(spec, tmp_path / "serial", reporter)
+    batched = override(spec, {"workers.backend": "local", "workers.count": 2, "workers.batch": 3})
+    start_run(batched, tmp_path / "batched", reporter)
+    assert_same_run(final(run_dir_for(spec, tmp_path / "serial")),
+                    final(run_dir_for(spec, tmp_path / "batched")))

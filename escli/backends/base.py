@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from escli.backends.scheduler import Scheduler
+from escli.backends.scheduler import Scheduler, TaskBatch
 from escli.envs import make_rollout_env
 from escli.es import ANTITHETIC, Ask, Tell, feeds_statistics, scale_noise
 from escli.noise import NoiseTable, attach_shm
@@ -124,7 +124,13 @@ class RolloutWorker:
         self.scaled_d = np.empty_like(self.buf_d)
         self.policy.bind(self.buf_d)
 
-    def run(self, task: PairTask | EvalTask) -> PairResult | EvalResult:
+    def run(self, task):
+        """One task's result, or a `TaskBatch`'s results in order."""
+        if isinstance(task, TaskBatch):
+            return [self._run(t) for t in task.tasks]
+        return self._run(task)
+
+    def _run(self, task: PairTask | EvalTask) -> PairResult | EvalResult:
         self.policy.set_obs_norm(self.params.mean_o, self.params.std_o)
         if isinstance(task, EvalTask):
             self.buf_d[:] = self.params.theta_d

@@ -157,7 +157,7 @@ class LocalBackend(Backend):
     killed. `task_retries`: how many times one task may lose its worker before the run stops."""
 
     def __init__(self, cfg: RolloutConfig, workers: int, dim: int, obs_dim: int,
-                 task_timeout: float = 0.0, task_retries: int = 2):
+                 task_timeout: float = 0.0, task_retries: int = 2, batch: int = 0):
         self.workers = workers
         self.noise = cfg.noise_table(shared=True)
         self.params = ParamBlock.create_shared(dim, obs_dim)
@@ -169,7 +169,7 @@ class LocalBackend(Backend):
         except BaseException:
             self.close()
             raise
-        self.scheduler = Scheduler(self._pipes, workers, task_timeout, task_retries)
+        self.scheduler = Scheduler(self._pipes, workers, task_timeout, task_retries, batch)
 
     def close(self) -> None:
         if self._pipes is not None:

@@ -130,7 +130,7 @@ class _Actors:
 class RayBackend(Backend):
     def __init__(self, cfg: RolloutConfig, workers: int | None, dim: int, obs_dim: int,
                  address: str | None = None, dashboard: bool = False, task_timeout: float = 0.0,
-                 task_retries: int = 2):
+                 task_retries: int = 2, batch: int = 0):
         self.ray = _import_ray()
         self._started = connect(address, dashboard, workers)
         self.workers = workers or int(self.ray.cluster_resources().get("CPU", 1))
@@ -142,7 +142,8 @@ class RayBackend(Backend):
         except WorkerError:
             self.close()
             raise
-        self.scheduler = Scheduler(self._actors, self.workers, task_timeout, task_retries)
+        self.scheduler = Scheduler(self._actors, self.workers, task_timeout, task_retries, batch,
+                                   auto_batches=True)
 
     @property
     def actors(self) -> list:

@@ -25,6 +25,23 @@ from typing import Any, NamedTuple, Protocol
 from escli.errors import WorkerError
 
 PIPELINE = 2
+MESSAGES_PER_WORKER = 4  # batch = 0 on a cluster: about this many batches per worker per call
+
+
+def batch_size(tasks: int, workers: int, setting: int, auto_batches: bool) -> int:
+    """Tasks per message: `setting` if given (> 0); else, where batching pays (`auto_batches`,
+    a cluster), enough for about `MESSAGES_PER_WORKER` messages per worker; else 1."""
+    if setting > 0:
+        return setting
+    if not auto_batches:
+        return 1
+    return max(1, -(-tasks // (MESSAGES_PER_WORKER * workers)))
+
+
+class TaskBatch(NamedTuple):
+    """Several tasks in one message; the worker answers with their results, in order."""
+
+    tasks: tuple
 
 
 def pipeline_depth(todo_left: int, workers: int) -> int:
@@ -70,14 +87,23 @@ class Scheduler:
     is a deterministic crash, not bad luck)."""
 
     def __init__(self, transport: Transport, workers: int, task_timeout: float,
-                 task_retries: int):
+                 task_retries: int, batch: int = 0, auto_batches: bool = False):
         self.transport, self.workers = transport, workers
         self.task_timeout, self.task_retries = task_timeout, task_retries
+        self.batch, self.auto_batches = batch, auto_batches
         self.busy_s = 0.0  # worker seconds inside tasks (a diagnostic, never used in math)
         self.notices: list[str] = []
 
     def execute(self, tasks: list) -> list:
-        """Every task's result, in task order."""
+        """Every task's result, in task order. Tasks travel in batches (`batch_size`); a lost
+        batch runs again whole, so the results are the same whatever the batch size."""
+        k = batch_size(len(tasks), self.workers, self.batch, self.auto_batches)
+        if k == 1:
+            return self._execute(tasks)
+        batches = [TaskBatch(tuple(tasks[i : i + k])) for i in range(0, len(tasks), k)]
+        return [r for results in self._execute(batches) for r in results]
+
+    def _execute(self, tasks: list) -> list:
         results: list = [None] * len(tasks)
         todo: deque[tuple[int, Any]] = deque(enumerate(tasks))
         failures = [0] * len(tasks)
