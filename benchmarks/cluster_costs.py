@@ -1,9 +1,11 @@
 """Per-iteration costs that decide how ES scales, measured here, and the model they give for
-100 and 1,440 workers; writes docs/scaling.md.
+100, 1,440 and 10,000 workers; writes docs/scaling.md and docs/scaling.png.
 
-Measured on this machine: θ broadcast (`ray.put`), the master's cost per task round trip on the
-local and Ray backends (tasks of one environment step, so the rollout itself is negligible),
-the update (gradient + Adam) and one Humanoid-v5 environment step.
+Measured on this machine: θ broadcast (`ray.put`), the master's CPU per task on the local
+backend and on a real multi-node Ray cluster (`ray.cluster_utils.Cluster`: three raylets, 12
+actors on 2 cores, tasks of one environment step, so the rollout itself is negligible and the
+master's share is what is measured), one task per message and 16 per message, the update
+(gradient + Adam) and one Humanoid-v5 environment step.
 
     python benchmarks/cluster_costs.py [--smoke]
 """
@@ -21,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import machine, save, timed  # noqa: E402
 
 from escli.backends import RolloutConfig, make_backend  # noqa: E402
+from escli.backends.scheduler import batch_size  # noqa: E402
 from escli.envs import make_rollout_env  # noqa: E402
 from escli.es import estimate_gradient  # noqa: E402
 from escli.noise import NoiseTable  # noqa: E402
@@ -29,12 +32,15 @@ from escli.policies import make_policy  # noqa: E402
 from escli.spec import EnvSpec, PolicySpec  # noqa: E402
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scaling.md"
+BATCH = 16  # tasks per message in the batched measurement
+PAIRS = 5_000  # the reference's Humanoid iteration: 10,000 episodes per batch
 
 
-def per_task_seconds(backend_name: str, cfg, dim, obs_dim, tasks: int) -> tuple[float, float]:
+def per_task_seconds(backend_name: str, cfg, dim, obs_dim, tasks: int, workers: int = 2,
+                     batch: int = 1) -> tuple[float, float]:
     """(wall seconds, master CPU seconds) per task; the CPU time is what the master pays in
     series for every task, whatever the number of workers."""
-    with make_backend(backend_name, cfg, 2, dim, obs_dim) as b:
+    with make_backend(backend_name, cfg, workers, dim, obs_dim, batch=batch) as b:
         theta, mean, std = np.zeros(dim, np.float32), np.zeros(obs_dim), np.ones(obs_dim)
         b.run_eval(theta, mean, std, np.arange(20), max_steps=1)  # warm up
         t0, c0 = time.perf_counter(), time.process_time()
@@ -59,17 +65,26 @@ def main() -> None:
     costs = {"Humanoid-v5 env step (1 core)": step_s, "task round trip (wall), local": wall,
              "master CPU per task, local": cpu}
     import ray
+    from ray.cluster_utils import Cluster
 
-    ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 4,
+                                                            "include_dashboard": False})
+    for _ in range(2):
+        cluster.add_node(num_cpus=4)
+    cluster.wait_for_nodes()
+    ray.init(address=cluster.address, log_to_driver=False)
     try:
-        wall, cpu = per_task_seconds("ray", cfg, dim, obs_dim, tasks)
-        costs["task round trip (wall), Ray"] = wall
-        costs["master CPU per task, Ray"] = cpu
+        actors = 12 if not args.smoke else 3
+        for k in (1, BATCH):
+            wall, cpu = per_task_seconds("ray", cfg, dim, obs_dim, tasks, actors, k)
+            costs[f"task round trip (wall), Ray, {k} per message"] = wall
+            costs[f"master CPU per task, Ray, {k} per message"] = cpu
         for d in (dim, 1_700_000):
             theta = np.zeros(d, np.float32)
             costs[f"ray.put of θ, {d:,} floats"] = timed(lambda t=theta: ray.put(t), 20)
     finally:
         ray.shutdown()
+        cluster.shutdown()
     noise = NoiseTable.local(123, 2**24 if not args.smoke else 2**20)
     pops = (1_440, 10_000) if not args.smoke else (10,)
     for n in pops:
@@ -81,57 +96,129 @@ def main() -> None:
     rows = [{"cost": k, "ms": f"{v * 1e3:.3f}"} for k, v in costs.items()]
     for r in rows:
         print(f"{r['cost']:45} {r['ms']:>10} ms")
-    model = []
-    for workers in (100, 1_440):
-        n = workers  # one pair per worker per iteration: the paper's largest populations
-        rollout = 2 * 1000 * step_s  # a pair of full 1,000-step Humanoid episodes on one core
-        master = n * costs["master CPU per task, Ray"]
-        update = costs[f"update, {pops[0]:,} pairs x {dim:,} params"] * n / pops[0]
-        put = costs[f"ray.put of θ, {dim:,} floats"]
-        total = rollout + master + update + put
-        model.append({"workers": workers, "pairs": n, "rollouts s": f"{rollout:.3f}",
-                      "master tasks s": f"{master:.3f}", "update s": f"{update:.3f}",
-                      "broadcast s": f"{put:.4f}", "outside rollouts": f"{1 - rollout / total:.0%}"})
+    # the master's CPU per message is a + b·k for k tasks: `fixed` a, `per_pair` b
+    one, many = (costs[f"master CPU per task, Ray, {k} per message"] for k in (1, BATCH))
+    per_pair = max((BATCH * many - one) / (BATCH - 1), 0.0)
+    fixed = max(one - per_pair, 0.0)
+    costs["master CPU per message, fixed part (fit), Ray"] = fixed
+    costs["master CPU per pair inside a message (fit), Ray"] = per_pair
+    cost = Cost(step_s, fixed, per_pair, one,
+                costs[f"update, {pops[0]:,} pairs x {dim:,} params"] / pops[0],
+                costs[f"ray.put of θ, {dim:,} floats"])
+    model = [cost.row(w) for w in (100, 1_440, 10_000)]
     for m in model:
         print(m)
     save("cluster_costs", "python benchmarks/cluster_costs.py", rows + model,
-         "outside-rollout share at 1,440 workers (model)",
-         float(model[-1]["outside rollouts"].rstrip("%")) / 100, args.smoke)
+         "share of an iteration inside rollouts at 1,440 workers (model, batched)",
+         float(model[1]["inside rollouts"].rstrip("%")) / 100, args.smoke)
     if not args.smoke:
         write_doc(costs, model, dim)
+        plot_figure1(cost)
+
+
+class Cost:
+    """The model of one Humanoid iteration of `PAIRS` pairs (at least one per worker) on W
+    workers: the busiest worker's pairs (2 full 1,000-step episodes each, on one core) plus
+    what the master does in series: its CPU per message and per pair, the update, the
+    broadcast. A message's latency overlaps with other messages and is left out."""
+
+    def __init__(self, step_s, fixed, per_pair, unbatched, update_per_pair, put):
+        self.step_s, self.fixed, self.per_pair, self.unbatched = step_s, fixed, per_pair, unbatched
+        self.update_per_pair, self.put = update_per_pair, put
+
+    def parts(self, workers: int, batched: bool = True) -> dict:
+        pairs = max(PAIRS, workers)
+        k = batch_size(pairs, workers, 0, auto_batches=True) if batched else 1
+        rollouts = -(-pairs // workers) * 2 * 1000 * self.step_s
+        master = (-(-pairs // k) * self.fixed + pairs * self.per_pair if batched
+                  else pairs * self.unbatched)
+        return {"pairs": pairs, "batch": k, "rollouts": rollouts, "master": master,
+                "update": pairs * self.update_per_pair, "broadcast": self.put}
+
+    def speed_up(self, workers: int, batched: bool = True) -> float:
+        """One worker's time for the iteration's pairs over W workers' time."""
+        p = self.parts(workers, batched)
+        serial = p["pairs"] * 2 * 1000 * self.step_s
+        return serial / (p["rollouts"] + p["master"] + p["update"] + p["broadcast"])
+
+    def row(self, workers: int) -> dict:
+        p, u = self.parts(workers), self.parts(workers, batched=False)
+        total = p["rollouts"] + p["master"] + p["update"] + p["broadcast"]
+        total_u = u["rollouts"] + u["master"] + u["update"] + u["broadcast"]
+        return {"workers": workers, "pairs": p["pairs"], "batch": p["batch"],
+                "rollouts s": f"{p['rollouts']:.3f}", "master s": f"{p['master']:.3f}",
+                "update s": f"{p['update']:.3f}", "broadcast s": f"{p['broadcast']:.4f}",
+                "inside rollouts": f"{p['rollouts'] / total:.0%}",
+                "inside rollouts, unbatched": f"{u['rollouts'] / total_u:.0%}",
+                "speed-up": f"{self.speed_up(workers):,.0f}"}
+
+
+def plot_figure1(cost: Cost) -> None:
+    """Speed-up against cores, as the paper's Figure 1 plots it: the model, batched and not,
+    beside the linear speed-up the paper reports from 18 to 1,440 cores."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    w = np.unique(np.geomspace(1, 10_000, 60).astype(int))
+    fig, ax = plt.subplots(figsize=(6.5, 4.5), dpi=110)
+    ax.plot([18, 1440], [18, 1440], color="tab:red", lw=2.5, alpha=0.6,
+            label="paper, Figure 1: linear speed-up, 18 to 1,440 cores (as the paper reports it)")
+    ax.plot(w, [cost.speed_up(x) for x in w], color="black", label="es model, batched (batch = 0)")
+    ax.plot(w, [cost.speed_up(x, batched=False) for x in w], color="gray", ls="--",
+            label="es model, one pair per message")
+    ax.plot(w, w, color="gray", lw=0.5, ls=":", label="linear")
+    ax.set(xscale="log", yscale="log", xlabel="workers (CPU cores)", ylabel="speed-up over 1 worker",
+           title=f"Humanoid-v5, {PAIRS:,} pairs per iteration: modelled from measured costs")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(DOC.with_suffix(".png"))
+    plt.close(fig)
 
 
 def write_doc(costs: dict, model: list[dict], dim: int) -> None:
     m = machine()
+    at = {r["workers"]: r for r in model}
     lines = [
         "# Scaling on paper", "",
         f"Generated by `python benchmarks/cluster_costs.py` on {m['date']} ({m['cores']} cores, "
-        f"{m['cpu']}). The costs are measured on this machine; the model applies them to a "
-        "cluster, which has not been run.", "",
-        "## Measured costs per iteration", "",
+        f"{m['cpu']}). The costs are measured on this machine, the Ray ones on a real "
+        "multi-node cluster of three raylets (`ray.cluster_utils.Cluster`) with 12 actors; the "
+        "model applies them to large clusters, which have not been run.", "",
+        "## Measured costs", "",
         "| cost | ms |", "|---|---|",
         *[f"| {k} | {v * 1e3:.3f} |" for k, v in costs.items()], "",
-        f"Humanoid-v5's 64-64 MLP has {dim:,} parameters.", "",
-        "## Model: one Humanoid iteration, one pair per worker", "",
-        "Workers run in parallel, so an iteration takes one pair's rollouts (two full "
-        "1,000-step episodes) plus what the master does in series: its CPU time for one task "
-        "per pair (submit, wait, fetch the result), the update, one broadcast of θ. A task's "
-        "round-trip latency overlaps with other tasks (each actor holds two) and is left out.",
+        f"Humanoid-v5's 64-64 MLP has {dim:,} parameters. The master's CPU per message is fitted "
+        f"as a fixed part plus a part per pair from the 1- and {BATCH}-per-message measurements.",
         "",
-        "| workers | pairs | rollouts s | master tasks s | update s | broadcast s | outside rollouts |",
-        "|---|---|---|---|---|---|---|",
-        *[f"| {r['workers']:,} | {r['pairs']:,} | {r['rollouts s']} | {r['master tasks s']} | "
-          f"{r['update s']} | {r['broadcast s']} | {r['outside rollouts']} |" for r in model], "",
+        "## Model: one Humanoid iteration", "",
+        f"{PAIRS:,} pairs per iteration (the reference code's 10,000 episodes; at least one pair "
+        "per worker), sent with `workers.batch = 0` (about 4 messages per worker). An iteration "
+        "takes the busiest worker's pairs (two full 1,000-step episodes each) plus what the "
+        "master does in series: its CPU for each message and each pair, the update, one "
+        "broadcast of θ.", "",
+        "| workers | pairs | batch | rollouts s | master s | update s | broadcast s | inside "
+        "rollouts | inside, unbatched | speed-up |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+        *[f"| {r['workers']:,} | {r['pairs']:,} | {r['batch']} | {r['rollouts s']} | "
+          f"{r['master s']} | {r['update s']} | {r['broadcast s']} | {r['inside rollouts']} | "
+          f"{r['inside rollouts, unbatched']} | {r['speed-up']} |" for r in model], "",
+        "![speed-up against cores](scaling.png)", "",
         "## Against the paper's Figure 1", "",
-        "The paper reports linear speed-up to 1,440 cores and Humanoid solved in about 10 "
-        "minutes. In this model the broadcast and the update stay small at 1,440 workers; the "
-        "cost that grows with the cluster is the master's per-task round trip, paid in series "
-        "for every pair. That is the bottleneck the table shows. What removes it: hand each "
-        "actor a batch of pairs per message (k pairs cut the master's share by k, at the price "
-        "of coarser load balancing), and let actors return results in batches; beyond that, a "
-        "two-level tree (one aggregator per node) keeps the master's work proportional to "
-        "nodes instead of workers. The update is memory-bound (see `benchmarks/update.py`) and "
-        "could be split across nodes the same way, since it is a sum over pairs.", "",
+        "The paper reports linear speed-up from 18 to 1,440 cores (Humanoid to a score of 6,000 "
+        "in about 10 minutes on 1,440); its figure's points are not in the text, so the figure "
+        "above draws that claim as a line. Batching takes the master's cost per pair from the "
+        "unbatched per-task cost down to the fitted per-pair part wherever there are several "
+        f"pairs per worker (at 100 workers: {at[100]['inside rollouts, unbatched']} → "
+        f"{at[100]['inside rollouts']} of an iteration inside rollouts). At 1,440 workers the "
+        f"reference's {PAIRS:,} pairs are only about 3.5 per worker, so the automatic batch is "
+        f"{at[1440]['batch']} and batching cannot help much: the model gives "
+        f"{at[1440]['inside rollouts']} inside rollouts, short of the 90 % target. What is left "
+        "is the master's work per worker: the next step is one aggregator per node (a Ray "
+        "actor that fans a node's tasks out and sums its results), so that the master's work "
+        "grows with nodes, not workers. It is not built yet.", "",
     ]
     DOC.parent.mkdir(exist_ok=True)
     DOC.write_text("\n".join(lines))
