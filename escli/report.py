@@ -69,9 +69,15 @@ def load_run(run_dir: Path) -> Run:
     if rundir.evaluation_file(run_dir).is_file():
         evaluation = json.loads(rundir.evaluation_file(run_dir).read_text(encoding="utf-8"))
     last = rows[-1] if rows else {"timesteps": "0", "time_s": "0"}
-    return Run(run_dir, spec.name, spec.env.id, spec.seed,
-               np.array([float(r["timesteps"]) for r in evals]),
-               np.array([float(r["eval_return_mean"]) for r in evals]), evaluation,
+    t_k = [float(r["timesteps"]) for r in evals]
+    r_k = [float(r["eval_return_mean"]) for r in evals]
+    final_t = float((evaluation or {}).get("training_timesteps", 0))
+    if evaluation is not None and (not t_k or final_t > t_k[-1]):
+        # `es evaluate` of the final θ closes the curve where training ended (when the last
+        # update had no evaluation row of its own)
+        t_k.append(final_t)
+        r_k.append(float(evaluation["return_mean"]))
+    return Run(run_dir, spec.name, spec.env.id, spec.seed, np.array(t_k), np.array(r_k), evaluation,
                spec.es.pair_seeds, int(last["timesteps"] or 0), float(last["time_s"] or 0.0),
                spec.budget.timesteps)
 

@@ -194,3 +194,12 @@ def test_a_run_whose_job_no_longer_validates_is_skipped_with_a_warning(tmp_path)
     out = report.build(tmp_path)
     assert any("seed-1" in w and "skipped, unreadable run" in w for w in out.warnings)
     assert {r["seeds"] for r in read_csv(tmp_path / "report" / "table1.csv")} == {"1"}
+
+
+def test_the_final_evaluation_closes_a_curve_that_ends_without_an_evaluation_row(tmp_path):
+    run = fake_run(tmp_path, 0, [(100_000, 300.0), (200_000, 600.0)], extra_rows=2)
+    (run / "evaluation.json").write_text(json.dumps(
+        {"return_mean": 1000.0, "episodes": 10, "training_timesteps": 202_000}))
+    (loaded,) = report.find_runs(tmp_path, [])
+    assert loaded.timesteps_k.tolist() == [100_000, 200_000, 202_000]
+    assert loaded.eval_k.tolist() == [300.0, 600.0, 1000.0]
