@@ -318,13 +318,18 @@ def plot_grid(curves, out_dir: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    groups = [(key, c) for key, c in curves.items() if paper.levels_for(key[1])]
-    if not groups:
+    by_env = {key[1]: c for key, c in curves.items() if paper.levels_for(key[1])}
+    if not by_env:
         return []
+    order = list(dict.fromkeys(lv.gym_id for lv in paper.table3()))  # the paper's rows
     fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), dpi=100)
-    for ax in axes.ravel()[len(groups):]:
-        ax.axis("off")
-    for ax, ((_, env_id), (runs, t_g, mean_g)) in zip(axes.ravel(), groups, strict=False):
+    for ax, env_id in zip(axes.ravel(), order, strict=False):
+        if env_id not in by_env:
+            ax.set_title(f"{env_id}: no runs yet", fontsize=10)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            continue
+        runs, t_g, mean_g = by_env[env_id]
         _draw_group(ax, runs, t_g, mean_g, env_id, seeds=True)
         ax.set_title(f"{env_id} ({len(runs)} seeds)", fontsize=10)
         ax.legend(fontsize=6, loc="lower right")
