@@ -111,8 +111,19 @@ def make_rollout_env(spec: EnvSpec) -> tuple[gym.Env, int | None]:
     limit = episode_limit(env)
     while isinstance(env, _PASS_THROUGH):
         env = env.env
+    if spec.is_atari:
+        direct = _direct_atari(env, spec)
+        return (env if direct is None else direct), limit
     direct = _direct_class(env, spec)
     return (env if direct is None else direct(env.unwrapped)), limit
+
+
+def _direct_atari(env: gym.Env, spec: EnvSpec):
+    if not spec.direct:
+        return None
+    from escli.atari_direct import direct_atari
+
+    return direct_atari(env, spec)
 
 
 def _direct_class(env: gym.Env, spec: EnvSpec):
@@ -130,6 +141,8 @@ def stepping(env: gym.Env, spec: EnvSpec) -> str:
     or "gymnasium"."""
     while isinstance(env, _PASS_THROUGH):
         env = env.env
+    if spec.is_atari:
+        return "gymnasium" if _direct_atari(env, spec) is None else "direct ALE"
     return "gymnasium" if _direct_class(env, spec) is None else "direct MuJoCo"
 
 
@@ -143,7 +156,7 @@ def collect_reference_batch(env, size: int, prob: float, rng: np.random.Generato
     obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
     while len(kept) < size:
         if rng.random() < prob:
-            kept.append(np.asarray(obs, np.float32))
+            kept.append(np.array(obs, np.float32))  # a copy: direct envs reuse their buffer
         obs, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
         steps += 1
         if terminated or truncated:

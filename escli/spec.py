@@ -40,10 +40,11 @@ class EnvSpec(_Table):
     noop_max: int = Field(30, ge=0, description="Atari only: each reset is followed by 1 to "
                           "`noop_max` no-op frames, the number drawn at random (seeded by the reset "
                           "seed); 0 = none")
-    direct: bool = Field(True, description="MuJoCo only: step the simulation directly instead "
-                         "of through gymnasium's Python layer, where that was conformance-tested "
-                         "to give the same episodes bit for bit (the v5 Table 1 environments, "
-                         "escli/mujoco_direct.py); false = always gymnasium")
+    direct: bool = Field(True, description="step the simulation directly instead of through "
+                         "gymnasium's Python layer, where that was conformance-tested to give the "
+                         "same episodes bit for bit: the v5 Table 1 MuJoCo environments "
+                         "(escli/mujoco_direct.py) and the Atari preprocessing "
+                         "(escli/atari_direct.py); false = always gymnasium")
 
     @property
     def is_atari(self) -> bool:

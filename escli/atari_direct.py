@@ -1,0 +1,121 @@
+"""The Atari preprocessing without the wrapper stack, with the same observations bit for bit.
+
+`envs.make_atari` builds ALE → AtariPreprocessing → FireReset → FrameStackObservation(4). Per
+emulator frame that stack runs `AtariEnv.step` in Python, which copies the full colour screen
+(100 KB) and builds an info dict that the preprocessing throws away; per agent step it deep-copies
+the stacked frames. `AtariDirect` drives the same `ALEInterface` itself: `act` per frame, the
+grey screen read only for the two frames that are max-pooled, the same `cv2.resize`
+(INTER_AREA) and scaling, a frame stack in one preallocated array. Resets go through the raw
+`AtariEnv.reset` (its seeding of the emulator and of the no-op draw is gymnasium's own).
+
+Used only where conformance-tested (tests/test_atari_direct.py compares it with the wrapper
+stack frame by frame, no-op and FIRE resets included): the ale-py and gymnasium versions in
+`TESTED`, `env.kwargs` limited to `KWARGS`; `env.direct = false` turns it off.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+
+import cv2
+import numpy as np
+
+TESTED = {"gymnasium": ("1.4.0",), "ale-py": ("0.12.1",)}
+KWARGS = frozenset({"repeat_action_probability", "max_num_frames_per_episode", "mode",
+                    "difficulty", "full_action_space"})
+SCREEN = 84  # make_atari's screen_size
+STACK = 4  # make_atari's FrameStackObservation size
+
+
+class AtariDirect:
+    """`reset`/`step` of `make_atari(spec)`'s stack (`stack`, whose pieces it reads). `step`
+    reuses one stacked-frames buffer: the caller must not keep it across steps."""
+
+    def __init__(self, stack, frame_skip: int, noop_max: int, fire: bool):
+        self.stack_env, self.raw = stack, stack.unwrapped
+        self.ale, self.action_set = self.raw.ale, self.raw._action_set
+        self.frame_skip, self.noop_max, self.fire = frame_skip, noop_max, fire
+        self.observation_space, self.action_space = stack.observation_space, stack.action_space
+        self.spec, self.unwrapped = stack.spec, self.raw
+        height, width = self.ale.getScreenDims()
+        self._screens = np.zeros((2, height, width), np.uint8)  # AtariPreprocessing.obs_buffer
+        self.frames = np.zeros((STACK, SCREEN, SCREEN), np.float32)
+        self._info: dict = {}
+
+    # AtariEnv.step with frameskip 1, without the screen copy and the info dict
+    def _frame(self, action: int) -> tuple[float, bool, bool]:
+        reward = 0.0
+        reward += self.ale.act(self.action_set[action], 1.0)
+        return reward, self.ale.game_over(with_truncation=False), self.ale.game_truncated()
+
+    def _pooled(self) -> np.ndarray:  # AtariPreprocessing._get_obs
+        if self.frame_skip > 1:
+            np.maximum(self._screens[0], self._screens[1], out=self._screens[0])
+        obs = cv2.resize(self._screens[0], (SCREEN, SCREEN), interpolation=cv2.INTER_AREA)
+        return np.asarray(obs, dtype=np.float32) / 255.0
+
+    def _preprocessed_reset(self, seed):  # AtariPreprocessing.reset: no-ops, first screen
+        self.raw.reset(seed=seed)
+        noops = self.raw.np_random.integers(1, self.noop_max + 1) if self.noop_max > 0 else 0
+        for _ in range(noops):
+            _, terminated, truncated = self._frame(0)
+            if terminated or truncated:
+                self.raw.reset(seed=seed)
+        self.ale.getScreenGrayscale(self._screens[0])
+        self._screens[1].fill(0)
+        return self._pooled()
+
+    def _preprocessed_step(self, action: int):  # AtariPreprocessing.step
+        total, terminated, truncated = 0.0, False, False
+        for t in range(self.frame_skip):
+            reward, terminated, truncated = self._frame(action)
+            total += reward
+            if terminated or truncated:
+                break
+            if t == self.frame_skip - 2:
+                self.ale.getScreenGrayscale(self._screens[1])
+            elif t == self.frame_skip - 1:
+                self.ale.getScreenGrayscale(self._screens[0])
+        return self._pooled(), total, terminated, truncated
+
+    def reset(self, *, seed=None, options=None):
+        obs = self._preprocessed_reset(seed)
+        if self.fire:  # FireReset
+            for action in (1, 2):
+                obs, _, terminated, truncated = self._preprocessed_step(action)
+                if terminated or truncated:
+                    obs = self._preprocessed_reset(seed)
+        self.frames[:] = obs  # FrameStackObservation pads with the reset observation
+        return self.frames.copy(), {}
+
+    def step(self, action):
+        obs, reward, terminated, truncated = self._preprocessed_step(int(action))
+        self.frames[:-1] = self.frames[1:]
+        self.frames[-1] = obs
+        return self.frames, reward, terminated, truncated, self._info
+
+    def close(self) -> None:
+        self.stack_env.close()
+
+
+def _versions_tested() -> bool:
+    return all(importlib.metadata.version(p) in ok for p, ok in TESTED.items())
+
+
+def direct_atari(stack, spec) -> AtariDirect | None:
+    """The direct path for `make_atari(spec)`'s `stack`, or None where not conformance-tested."""
+    from gymnasium.wrappers import AtariPreprocessing, FrameStackObservation
+
+    from escli.envs import FireReset
+
+    if not set(spec.kwargs) <= KWARGS or not _versions_tested():
+        return None
+    chain, env = [], stack
+    while hasattr(env, "env"):
+        chain.append(type(env))
+        env = env.env
+    if chain[0] is not FrameStackObservation or AtariPreprocessing not in chain:
+        return None
+    if getattr(stack.unwrapped, "continuous", False) or stack.unwrapped._frameskip != 1:
+        return None
+    return AtariDirect(stack, spec.frame_skip, spec.noop_max, fire=FireReset in chain)
