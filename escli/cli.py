@@ -141,7 +141,8 @@ def evaluate(
         "--json", help="Print one JSON object instead of a summary line.")] = False,
     save: Annotated[bool, typer.Option(
         "--save", help="Also write evaluation.json into the checkpoint's run directory "
-        "(always done when CHECKPOINT is a run directory); `es report` reads it.")] = False,
+        "(always done when CHECKPOINT is a run directory, unless --video is given); `es report` "
+        "reads it.")] = False,
     video: Annotated[Path | None, typer.Option(
         help="Also render the episodes into this .mp4 or .gif file (same episodes, same "
         "returns).")] = None,
@@ -166,7 +167,9 @@ def evaluate(
         _err.print(Text(f"wrote {recorder.summary()}"), soft_wrap=True)
     from escli.rundir import run_dir_of
 
-    run_dir = run_dir_of(result.checkpoint) if checkpoint.is_dir() or save else None
+    # a video is made for watching: it leaves the run's evaluation.json alone unless --save
+    write = save or (checkpoint.is_dir() and video is None)
+    run_dir = run_dir_of(result.checkpoint) if write else None
     if run_dir is not None:
         ev.save(result, run_dir)
     elif save:

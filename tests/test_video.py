@@ -72,10 +72,14 @@ def leftovers(directory: Path) -> list[str]:
 @pytest.mark.parametrize("suffix", [".mp4", ".gif"])
 def test_pendulum_video_reads_back_with_the_same_returns(tmp_path, pendulum_run, suffix):
     plain, _ = evaluate_json(pendulum_run, "--episodes", "3", "--seed", "5")
+    saved = (pendulum_run / "evaluation.json").read_text()
     target = tmp_path / f"pendulum{suffix}"
     out, err = evaluate_json(pendulum_run, "--episodes", "3", "--seed", "5", "--video", target,
                              "--video-size", "320x240")
     assert (out["returns"], out["lengths"]) == (plain["returns"], plain["lengths"])
+    evaluate_json(pendulum_run, "--episodes", "1", "--seed", "9", "--video",
+                  tmp_path / f"other{suffix}", "--max-steps", "3")
+    assert (pendulum_run / "evaluation.json").read_text() == saved  # a video leaves it alone
     frames = iio.imread(target, index=None) if suffix == ".gif" else \
         list(imageio2.get_reader(target, format="FFMPEG").iter_data())
     assert len(frames) == sum(out["lengths"])  # one frame per agent step
