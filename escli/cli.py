@@ -196,6 +196,9 @@ def report(
         "--videos", help="Also render a short GIF (300 steps of one episode) of each "
         "Table 1 / Table 2 group's checkpoints/best.npz (seed 0, else the lowest seed) into "
         "figures/, shown beside its curve in index.md.")] = False,
+    complete: Annotated[bool, typer.Option(
+        "--complete", help="Only the runs that have used their whole timestep budget (runs "
+        "still going would cut the seeds' mean curve short).")] = False,
 ) -> None:
     """Tables 1 and 2 of the paper from your runs, with learning curves (markdown, CSV, PNG, SVG)."""
     import sys
@@ -204,7 +207,8 @@ def report(
 
     from escli.report import build
 
-    result = build(results_dir, out, command="es " + " ".join(sys.argv[1:]), videos=videos)
+    result = build(results_dir, out, command="es " + " ".join(sys.argv[1:]), videos=videos,
+                   complete=complete)
     console = Console(width=max(Console().width, 180))  # wide tables stay readable in logs
     for table in result.tables:
         if not table.rows:

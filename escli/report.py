@@ -397,15 +397,22 @@ def render_videos(chosen, out_dir: Path, warnings: list[str]) -> dict[str, tuple
 
 
 def build(results_dir: Path, out_dir: Path | None = None, command: str = "es report",
-          videos: bool = False) -> Report:
+          videos: bool = False, complete: bool = False) -> Report:
     """Find runs, compute both tables, write markdown, CSV, figures and index.md; with
-    `videos`, also a GIF of each Table 1 / Table 2 group's best checkpoint (render_videos)."""
+    `videos`, also a GIF of each Table 1 / Table 2 group's best checkpoint (render_videos);
+    with `complete`, only the runs that have used their whole timestep budget."""
     results_dir = Path(results_dir)
     if not results_dir.is_dir():
         raise UsageError(f"{results_dir}: no such results directory")
     out_dir = Path(out_dir) if out_dir is not None else results_dir / "report"
     warnings: list[str] = []
-    groups = _groups(find_runs(results_dir, warnings))
+    runs = find_runs(results_dir, warnings)
+    if complete:
+        unfinished = [r for r in runs if r.budget and r.timesteps < r.budget]
+        warnings += [f"{r.run_dir}: left out, {r.timesteps:,} of {r.budget:,} timesteps so far"
+                     for r in unfinished]
+        runs = [r for r in runs if r not in unfinished]
+    groups = _groups(runs)
     if not groups:
         raise UsageError(f"{results_dir}: no runs found (a run is a directory with job.toml and "
                          "progress.csv)")

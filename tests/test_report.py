@@ -203,3 +203,19 @@ def test_the_final_evaluation_closes_a_curve_that_ends_without_an_evaluation_row
     (loaded,) = report.find_runs(tmp_path, [])
     assert loaded.timesteps_k.tolist() == [100_000, 200_000, 202_000]
     assert loaded.eval_k.tolist() == [300.0, 600.0, 1000.0]
+
+
+def test_complete_leaves_out_runs_that_have_not_used_their_budget(tmp_path):
+    import tomllib
+
+    import tomli_w
+
+    done = fake_run(tmp_path, 0, [(100_000, 300.0), (200_000, 600.0)])
+    going = fake_run(tmp_path, 1, [(50_000, 100.0)])
+    for run, budget in ((done, 200_000), (going, 200_000)):
+        raw = tomllib.loads((run / "job.toml").read_text())
+        raw["budget"]["timesteps"] = budget
+        (run / "job.toml").write_text(tomli_w.dumps(raw))
+    out = report.build(tmp_path, complete=True)
+    assert any("seed-1: left out, 50,000 of 200,000" in w for w in out.warnings)
+    assert {r["seeds"] for r in read_csv(tmp_path / "report" / "table1.csv")} == {"1"}

@@ -1,0 +1,80 @@
+"""Write the README's "Results" block from results/report (made by `es report`).
+
+    es report results --out results/report --complete && python results/update_readme.py
+
+Replaces the text between `<!-- results:start -->` and `<!-- results:end -->` in README.md:
+Table 1 (the paper's ratios beside ours, every row), how many seeds each row has, the time
+per run, and the figure. Nothing in it is typed by hand: it is what the report says.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from collections import defaultdict
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+REPORT = ROOT / "results" / "report"
+ORDER = ["HalfCheetah", "Hopper", "InvertedDoublePendulum", "InvertedPendulum", "Swimmer",
+         "Walker2d"]  # the paper's Table 1 rows
+
+
+def _rows(name: str) -> list[dict[str, str]]:
+    path = REPORT / name
+    if not path.is_file():
+        return []
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def block() -> str:
+    layout = {r["environment (job)"].split(" (")[0]: r for r in _rows("table1_layout.csv")}
+    runs = defaultdict(list)
+    for r in _rows("table1_runs.csv"):
+        runs[r["env"].removesuffix("-v5")].append(r)
+    lines = ["| environment | paper 25 % | 50 % | 75 % | 100 % | ours 25 % | 50 % | 75 % | "
+             "100 % | seeds done | minutes per seed |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for env in ORDER:
+        row, done = layout.get(env), runs.get(env, [])
+        finished = [r for r in done if int(r["timesteps"].replace(",", ""))
+                    >= int(r["budget"].replace(",", ""))]
+        minutes = (f"{sum(float(r['wall-clock (min)']) for r in finished) / len(finished):.1f}"
+                   if finished else "—")
+        if row is None:
+            lines.append(f"| {env} | | | | | running or not started | | | | 0 | — |")
+            continue
+        cells = [row[f"paper {p}%"] for p in (25, 50, 75, 100)]
+        ours = [row[f"ours {p}%"] for p in (25, 50, 75, 100)]
+        lines.append(f"| {env} | " + " | ".join(cells) + " | " + " | ".join(ours)
+                     + f" | {len(finished)} of {len(done)} | {minutes} |")
+    return "\n".join([
+        "Ratio of ES timesteps to TRPO timesteps at 25/50/75/100 % of TRPO's final score (lower "
+        "is better; `—`: not reached within the budget, 1.25 × the paper's ES timesteps), our "
+        "runs beside the paper's Table 1, from [results/report/table1.md](results/report/table1.md) "
+        "(which also has the timesteps themselves, a note on every level where we are worse, "
+        "and each run's cost). Seeds 0-5 per environment were fixed before any run; the report "
+        "takes the runs that have used their whole budget (`es report --complete`), so a row "
+        "with fewer seeds is the mean of those finished so far. Machine: 2 cores; made by "
+        "`python results/table1.py run`, then `es report results --out results/report "
+        "--complete`.",
+        "",
+        *lines,
+        "",
+        "![Table 1 learning curves](results/report/figures/table1-grid.png)",
+    ])
+
+
+def main() -> None:
+    readme = ROOT / "README.md"
+    text = readme.read_text(encoding="utf-8")
+    new, n = re.subn(r"(<!-- results:start -->\n).*?(\n<!-- results:end -->)",
+                     lambda m: m.group(1) + block() + m.group(2), text, flags=re.S)
+    if n != 1:
+        raise SystemExit("README.md has no <!-- results:start --> … <!-- results:end --> block")
+    readme.write_text(new, encoding="utf-8")
+    print(f"updated {readme}")
+
+
+if __name__ == "__main__":
+    main()
