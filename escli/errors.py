@@ -31,6 +31,10 @@ class WorkerError(EsError):
     """Rollout workers failed in a way the run cannot recover from (exit status 1)."""
 
 
+class VideoError(EsError):
+    """Rendering or writing a video failed part-way (exit status 1)."""
+
+
 class Interrupted(EsError):
     """Training stopped by SIGINT (130) or SIGTERM (143) after writing a checkpoint."""
 

@@ -32,7 +32,7 @@ import gymnasium as gym
 import numpy as np
 from PIL import GifImagePlugin, Image, ImageDraw, ImageFont
 
-from escli.errors import EsError, UsageError
+from escli.errors import UsageError, VideoError
 
 SUFFIXES = (".mp4", ".gif")
 MUJOCO_SIZE = (480, 360)  # width, height
@@ -50,10 +50,6 @@ except Exception:
     pass
 """
 SOFTWARE_GL = ("llvmpipe", "softpipe", "swrast", "software")  # GL_RENDERER words: no GPU
-
-
-class VideoError(EsError):
-    """Rendering or writing a video failed part-way (exit status 1)."""
 
 
 def parse_size(text: str) -> tuple[int, int]:
