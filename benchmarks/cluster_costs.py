@@ -33,14 +33,16 @@ from escli.spec import EnvSpec, PolicySpec  # noqa: E402
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scaling.md"
 BATCH = 16  # tasks per message in the batched measurement
+CORES_PER_NODE = 18  # the paper's cluster: 1,440 cores on 80 machines
 PAIRS = 5_000  # the reference's Humanoid iteration: 10,000 episodes per batch
 
 
 def per_task_seconds(backend_name: str, cfg, dim, obs_dim, tasks: int, workers: int = 2,
-                     batch: int = 1) -> tuple[float, float]:
+                     batch: int = 1, aggregate: bool = False) -> tuple[float, float]:
     """(wall seconds, master CPU seconds) per task; the CPU time is what the master pays in
     series for every task, whatever the number of workers."""
-    with make_backend(backend_name, cfg, workers, dim, obs_dim, batch=batch) as b:
+    with make_backend(backend_name, cfg, workers, dim, obs_dim, batch=batch,
+                      aggregate=aggregate) as b:
         theta, mean, std = np.zeros(dim, np.float32), np.zeros(obs_dim), np.ones(obs_dim)
         b.run_eval(theta, mean, std, np.arange(20), max_steps=1)  # warm up
         t0, c0 = time.perf_counter(), time.process_time()
@@ -79,6 +81,9 @@ def main() -> None:
             wall, cpu = per_task_seconds("ray", cfg, dim, obs_dim, tasks, actors, k)
             costs[f"task round trip (wall), Ray, {k} per message"] = wall
             costs[f"master CPU per task, Ray, {k} per message"] = cpu
+        wall, cpu = per_task_seconds("ray", cfg, dim, obs_dim, tasks, 0, 0, aggregate=True)
+        costs["task round trip (wall), Ray, node aggregators"] = wall
+        costs["master CPU per task, Ray, node aggregators"] = cpu
         for d in (dim, 1_700_000):
             theta = np.zeros(d, np.float32)
             costs[f"ray.put of θ, {d:,} floats"] = timed(lambda t=theta: ray.put(t), 20)
@@ -104,13 +109,14 @@ def main() -> None:
     costs["master CPU per pair inside a message (fit), Ray"] = per_pair
     cost = Cost(step_s, fixed, per_pair, one,
                 costs[f"update, {pops[0]:,} pairs x {dim:,} params"] / pops[0],
-                costs[f"ray.put of θ, {dim:,} floats"])
+                costs[f"ray.put of θ, {dim:,} floats"],
+                costs["master CPU per task, Ray, node aggregators"])
     model = [cost.row(w) for w in (100, 1_440, 10_000)]
     for m in model:
         print(m)
     save("cluster_costs", "python benchmarks/cluster_costs.py", rows + model,
-         "share of an iteration inside rollouts at 1,440 workers (model, batched)",
-         float(model[1]["inside rollouts"].rstrip("%")) / 100, args.smoke)
+         "share of an iteration inside rollouts at 1,440 workers (model, node aggregators)",
+         float(model[1]["inside rollouts, node aggregators"].rstrip("%")) / 100, args.smoke)
     if not args.smoke:
         write_doc(costs, model, dim)
         plot_figure1(cost)
@@ -122,34 +128,42 @@ class Cost:
     what the master does in series: its CPU per message and per pair, the update, the
     broadcast. A message's latency overlaps with other messages and is left out."""
 
-    def __init__(self, step_s, fixed, per_pair, unbatched, update_per_pair, put):
+    def __init__(self, step_s, fixed, per_pair, unbatched, update_per_pair, put, aggregated):
         self.step_s, self.fixed, self.per_pair, self.unbatched = step_s, fixed, per_pair, unbatched
-        self.update_per_pair, self.put = update_per_pair, put
+        self.update_per_pair, self.put, self.aggregated = update_per_pair, put, aggregated
 
-    def parts(self, workers: int, batched: bool = True) -> dict:
+    def parts(self, workers: int, batched: bool = True, aggregate: bool = False) -> dict:
         pairs = max(PAIRS, workers)
-        k = batch_size(pairs, workers, 0, auto_batches=True) if batched else 1
         rollouts = -(-pairs // workers) * 2 * 1000 * self.step_s
-        master = (-(-pairs // k) * self.fixed + pairs * self.per_pair if batched
-                  else pairs * self.unbatched)
+        if aggregate:  # the master talks to one aggregator per node of CORES_PER_NODE
+            nodes = -(-workers // CORES_PER_NODE)
+            k = batch_size(pairs, nodes, 0, auto_batches=True)
+            master = -(-pairs // k) * self.fixed + pairs * self.aggregated
+        else:
+            k = batch_size(pairs, workers, 0, auto_batches=True) if batched else 1
+            master = (-(-pairs // k) * self.fixed + pairs * self.per_pair if batched
+                      else pairs * self.unbatched)
         return {"pairs": pairs, "batch": k, "rollouts": rollouts, "master": master,
                 "update": pairs * self.update_per_pair, "broadcast": self.put}
 
-    def speed_up(self, workers: int, batched: bool = True) -> float:
+    def speed_up(self, workers: int, batched: bool = True, aggregate: bool = False) -> float:
         """One worker's time for the iteration's pairs over W workers' time."""
-        p = self.parts(workers, batched)
+        p = self.parts(workers, batched, aggregate)
         serial = p["pairs"] * 2 * 1000 * self.step_s
         return serial / (p["rollouts"] + p["master"] + p["update"] + p["broadcast"])
 
     def row(self, workers: int) -> dict:
         p, u = self.parts(workers), self.parts(workers, batched=False)
+        a = self.parts(workers, aggregate=True)
         total = p["rollouts"] + p["master"] + p["update"] + p["broadcast"]
         total_u = u["rollouts"] + u["master"] + u["update"] + u["broadcast"]
+        total_a = a["rollouts"] + a["master"] + a["update"] + a["broadcast"]
         return {"workers": workers, "pairs": p["pairs"], "batch": p["batch"],
                 "rollouts s": f"{p['rollouts']:.3f}", "master s": f"{p['master']:.3f}",
                 "update s": f"{p['update']:.3f}", "broadcast s": f"{p['broadcast']:.4f}",
                 "inside rollouts": f"{p['rollouts'] / total:.0%}",
                 "inside rollouts, unbatched": f"{u['rollouts'] / total_u:.0%}",
+                "inside rollouts, node aggregators": f"{a['rollouts'] / total_a:.0%}",
                 "speed-up": f"{self.speed_up(workers):,.0f}"}
 
 
@@ -168,6 +182,8 @@ def plot_figure1(cost: Cost) -> None:
     ax.plot(w, [cost.speed_up(x) for x in w], color="black", label="es model, batched (batch = 0)")
     ax.plot(w, [cost.speed_up(x, batched=False) for x in w], color="gray", ls="--",
             label="es model, one pair per message")
+    ax.plot(w, [cost.speed_up(x, aggregate=True) for x in w], color="tab:blue",
+            label=f"es model, node aggregators ({CORES_PER_NODE} cores per node)")
     ax.plot(w, w, color="gray", lw=0.5, ls=":", label="linear")
     ax.set(xscale="log", yscale="log", xlabel="workers (CPU cores)", ylabel="speed-up over 1 worker",
            title=f"Humanoid-v5, {PAIRS:,} pairs per iteration: modelled from measured costs")
@@ -200,11 +216,12 @@ def write_doc(costs: dict, model: list[dict], dim: int) -> None:
         "master does in series: its CPU for each message and each pair, the update, one "
         "broadcast of θ.", "",
         "| workers | pairs | batch | rollouts s | master s | update s | broadcast s | inside "
-        "rollouts | inside, unbatched | speed-up |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "rollouts | inside, unbatched | inside, node aggregators | speed-up |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
         *[f"| {r['workers']:,} | {r['pairs']:,} | {r['batch']} | {r['rollouts s']} | "
           f"{r['master s']} | {r['update s']} | {r['broadcast s']} | {r['inside rollouts']} | "
-          f"{r['inside rollouts, unbatched']} | {r['speed-up']} |" for r in model], "",
+          f"{r['inside rollouts, unbatched']} | {r['inside rollouts, node aggregators']} | "
+          f"{r['speed-up']} |" for r in model], "",
         "![speed-up against cores](scaling.png)", "",
         "## Against the paper's Figure 1", "",
         "The paper reports linear speed-up from 18 to 1,440 cores (Humanoid to a score of 6,000 "
@@ -216,9 +233,14 @@ def write_doc(costs: dict, model: list[dict], dim: int) -> None:
         f"reference's {PAIRS:,} pairs are only about 3.5 per worker, so the automatic batch is "
         f"{at[1440]['batch']} and batching cannot help much: the model gives "
         f"{at[1440]['inside rollouts']} inside rollouts, short of the 90 % target. What is left "
-        "is the master's work per worker: the next step is one aggregator per node (a Ray "
-        "actor that fans a node's tasks out and sums its results), so that the master's work "
-        "grows with nodes, not workers. It is not built yet.", "",
+        "is the master's work per worker, which `workers.aggregate = true` removes: one "
+        "aggregator actor per node takes the master's batches for its node, runs them on the "
+        "node's actors with the same scheduler, and answers with the node's results, so the "
+        "master's messages grow with nodes, not workers. Its measured master CPU per pair "
+        f"(above, on the three-raylet cluster) in the model with {CORES_PER_NODE} cores per "
+        f"node, as the paper's cluster: {at[1440]['inside rollouts, node aggregators']} inside "
+        f"rollouts at 1,440 workers, {at[10_000]['inside rollouts, node aggregators']} at "
+        "10,000.", "",
     ]
     DOC.parent.mkdir(exist_ok=True)
     DOC.write_text("\n".join(lines))

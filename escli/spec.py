@@ -201,6 +201,10 @@ class WorkersSpec(_Table):
                        "same whatever it is. 0 = chosen per call: on `ray`, enough for about 4 "
                        "messages per worker (load balance stays good when long and short "
                        "episodes mix); on `local` and `serial`, 1")
+    aggregate: bool = Field(False, description="`ray` only: one aggregator actor per node, "
+                            "which runs the master's batches on an actor per CPU of its node, "
+                            "so the master's work grows with nodes, not workers (`count` is "
+                            "then the cluster's CPUs); θ is the same")
 
 
 class EvalSpec(_Table):

@@ -153,7 +153,8 @@ def _backend(spec: JobSpec, cfg: RolloutConfig, policy, workers: int | None) -> 
     count = w.count if workers is None else workers
     if w.backend == "ray":  # 0 = one actor per CPU of the cluster, which only Ray knows
         return make_backend("ray", cfg, count, policy.num_params, policy.obs_dim,
-                            w.task_timeout, w.task_retries, w.address, w.dashboard, w.batch)
+                            w.task_timeout, w.task_retries, w.address, w.dashboard, w.batch,
+                            w.aggregate)
     return make_backend(w.backend, cfg, count or default_workers(), policy.num_params,
                         policy.obs_dim, w.task_timeout, w.task_retries, batch=w.batch)
 

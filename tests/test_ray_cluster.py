@@ -65,3 +65,28 @@ def test_a_node_leaving_mid_iteration_loses_only_its_actors_tasks(tmp_path):
     start_run(override(spec, {"workers.backend": "serial"}), tmp_path / "serial",
               RecordingReporter())
     assert theta(spec, tmp_path / "cluster").tobytes() == theta(spec, tmp_path / "serial").tobytes()
+
+
+def test_node_aggregators_give_the_same_theta_and_survive_a_node_leaving(tmp_path):
+    """`workers.aggregate`: one aggregator per node runs the master's batches on its node's
+    actors; a node that leaves mid-iteration loses only its aggregator's batches."""
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1,
+                                                            "include_dashboard": False})
+    try:
+        leaving = cluster.add_node(num_cpus=2)
+        cluster.wait_for_nodes()
+        ray.init(address=cluster.address, log_to_driver=False)
+        spec = small_spec(budget={"iterations": 6}, es={"population": 24},
+                          workers={"backend": "ray", "aggregate": True, "task_timeout": 60.0})
+        reporter = NodeLeaves(cluster, leaving)
+        start_run(spec, tmp_path / "aggregated", reporter)
+        assert reporter.removed.is_set()
+        assert any("Ray node aggregator" in w and "lost" in w for w in reporter.warnings), \
+            reporter.warnings
+    finally:
+        ray.shutdown()
+        cluster.shutdown()
+    start_run(override(spec, {"workers.backend": "serial"}), tmp_path / "serial",
+              RecordingReporter())
+    assert theta(spec, tmp_path / "aggregated").tobytes() == theta(
+        spec, tmp_path / "serial").tobytes()

@@ -15,7 +15,7 @@ def default_workers() -> int:
 
 def make_backend(name: str, cfg: RolloutConfig, workers: int, dim: int, obs_dim: int,
                  task_timeout: float = 0.0, task_retries: int = 2, address: str = "",
-                 dashboard: bool = False, batch: int = 0) -> Backend:
+                 dashboard: bool = False, batch: int = 0, aggregate: bool = False) -> Backend:
     """Start the named backend with `workers` processes (0 = all cores) for a policy with
     `dim` parameters and `obs_dim` observations. The backend owns the noise table (`.noise`)."""
     if workers < 0:
@@ -33,7 +33,7 @@ def make_backend(name: str, cfg: RolloutConfig, workers: int, dim: int, obs_dim:
         from escli.backends.ray_backend import RayBackend
 
         return RayBackend(cfg, workers or None, dim, obs_dim, address or None, dashboard,
-                          task_timeout, task_retries, batch)
+                          task_timeout, task_retries, batch, aggregate)
     raise UsageError(f"workers.backend: unknown backend '{name}' (expected local, serial or ray)")
 
 

@@ -18,7 +18,7 @@ import os
 import time
 
 from escli.backends.base import ONE_BLAS_THREAD, Backend, ParamBlock, RolloutConfig, RolloutWorker
-from escli.backends.scheduler import Answer, Loss, Scheduler
+from escli.backends.scheduler import Answer, Loss, Scheduler, TaskBatch
 from escli.errors import UsageError, WorkerError
 
 
@@ -70,12 +70,15 @@ class _Actor:
 
 
 class _Actors:
-    """The scheduler's transport over Ray actors: method calls out, object refs back."""
+    """The scheduler's transport over Ray actors: method calls out, object refs back.
+    `spawn(slot)` starts the actor for a slot (a rollout actor, or a node's aggregator);
+    `boxed`: pass θ's object ref inside a list, so the callee gets the ref, not the value
+    (an aggregator hands the same object on to its node's actors)."""
 
-    def __init__(self, ray, cfg: RolloutConfig, dims: tuple[int, int], workers: int):
-        self.ray, self.cfg, self.dims = ray, cfg, dims
-        self._remote = ray.remote(num_cpus=1, max_restarts=0)(_Actor)
-        self.actors = [self._remote.remote(cfg, dims) for _ in range(workers)]
+    def __init__(self, ray, spawn, workers: int, label: str = "Ray rollout actor",
+                 boxed: bool = False):
+        self.ray, self._spawn, self.label, self.boxed = ray, spawn, label, boxed
+        self.actors = [spawn(slot) for slot in range(workers)]
         self.version, self.params_ref = 0, None
         self._pending: dict = {}  # ref -> slot
 
@@ -83,16 +86,20 @@ class _Actors:
         try:
             self.ray.get([a.pid.remote() for a in self.actors])
         except self.ray.exceptions.RayError as e:
-            raise WorkerError(f"a Ray rollout actor failed to start: {e}") from None
+            raise WorkerError(f"a {self.label} failed to start: {e}") from None
 
     def publish(self, params: tuple) -> None:
         """θ and the statistics as one object, fetched once per node."""
-        self.version += 1
-        self.params_ref = self.ray.put(params)
+        self.adopt(self.version + 1, self.ray.put(params))
+
+    def adopt(self, version: int, params_ref) -> None:
+        """Use an object already published (by the master, for an aggregator's actors)."""
+        self.version, self.params_ref = version, params_ref
         self._pending = {}  # a call abandoned by an interrupt leaves nothing behind
 
     def submit(self, slot: int, task):
-        ref = self.actors[slot].run.remote(self.version, self.params_ref, task)
+        params = [self.params_ref] if self.boxed else self.params_ref
+        ref = self.actors[slot].run.remote(self.version, params, task)
         self._pending[ref] = slot
         return ref
 
@@ -107,7 +114,7 @@ class _Actors:
                 events.append(Loss(slot, type(e).__name__))
                 continue
             except self.ray.exceptions.RayTaskError as e:
-                raise WorkerError(f"a rollout failed in a Ray actor: "
+                raise WorkerError(f"a rollout failed in a {self.label}: "
                                   f"{str(e).strip().splitlines()[-1]}") from None
             events.append(Answer(slot, ref, result, busy))
         return events
@@ -116,10 +123,10 @@ class _Actors:
         """A new actor for `slot`, anywhere in the cluster; the old one's calls are dropped."""
         self.ray.kill(self.actors[slot])  # also when it died by itself: a no-op then
         self._pending = {r: s for r, s in self._pending.items() if s != slot}
-        self.actors[slot] = self._remote.remote(self.cfg, self.dims)
+        self.actors[slot] = self._spawn(slot)
 
     def name(self, slot: int) -> str:
-        return f"Ray rollout actor {slot}"
+        return f"{self.label} {slot}"
 
     def close(self) -> None:
         for actor in self.actors:
@@ -127,22 +134,85 @@ class _Actors:
         self.actors, self._pending = [], {}
 
 
+class _NodeAggregator:
+    """One per node (`workers.aggregate`): takes the master's batches for its node and runs
+    them on the node's own rollout actors with the shared Scheduler, one level down, so that
+    the master's messages and results grow with nodes, not workers."""
+
+    def __init__(self, cfg: RolloutConfig, dims: tuple[int, int], node_id: str, workers: int,
+                 task_timeout: float, task_retries: int):
+        import ray
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+        here = NodeAffinitySchedulingStrategy(node_id, soft=False)
+        remote = ray.remote(num_cpus=1, max_restarts=0)(_Actor).options(scheduling_strategy=here)
+        self.actors = _Actors(ray, lambda slot: remote.remote(cfg, dims), workers)
+        self.actors.start()
+        self.scheduler = Scheduler(self.actors, workers, task_timeout, task_retries)
+        self.version = -1
+
+    def pid(self) -> int:
+        return os.getpid()
+
+    def run(self, version: int, params_box: list, task):
+        """A `TaskBatch`'s results in order, or one task's result (as a rollout actor)."""
+        if version != self.version:  # the master's object, fetched once by this node
+            self.actors.adopt(version, params_box[0])
+            self.version = version
+        t0 = time.perf_counter()
+        if isinstance(task, TaskBatch):
+            out = self.scheduler.execute(list(task.tasks))
+        else:
+            (out,) = self.scheduler.execute([task])
+        return out, time.perf_counter() - t0
+
+
+def _alive_nodes(ray) -> list[tuple[str, int]]:
+    """(node id, CPUs) of every live node with CPUs."""
+    return [(n["NodeID"], int(n["Resources"].get("CPU", 0))) for n in ray.nodes()
+            if n["Alive"] and n["Resources"].get("CPU", 0) >= 1]
+
+
 class RayBackend(Backend):
     def __init__(self, cfg: RolloutConfig, workers: int | None, dim: int, obs_dim: int,
                  address: str | None = None, dashboard: bool = False, task_timeout: float = 0.0,
-                 task_retries: int = 2, batch: int = 0):
+                 task_retries: int = 2, batch: int = 0, aggregate: bool = False):
         self.ray = _import_ray()
         self._started = connect(address, dashboard, workers)
         self.workers = workers or int(self.ray.cluster_resources().get("CPU", 1))
         self.noise = cfg.noise_table(shared=False)  # the master's own copy, for the gradient
         self.params = ParamBlock(dim, obs_dim)
-        self._actors = _Actors(self.ray, cfg, (dim, obs_dim), self.workers)
+        dims = (dim, obs_dim)
+        if aggregate:  # one aggregator per node, each with an actor per CPU of its node
+            self._nodes = _alive_nodes(self.ray)
+            self.workers = sum(cpus for _, cpus in self._nodes)
+            agg = self.ray.remote(num_cpus=0, max_restarts=0)(_NodeAggregator)
+
+            hosts: dict[int, str] = {}  # slot -> the node its aggregator runs on
+
+            def spawn(slot: int):
+                """On the slot's own node while it lives, else on a live node no aggregator
+                holds (a node added to replace a lost one)."""
+                live = _alive_nodes(self.ray)
+                own = [(n, c) for n, c in live if n == hosts.get(slot, self._nodes[slot][0])]
+                free = [(n, c) for n, c in live if n not in hosts.values()]
+                node, cpus = (own or free or live)[0]
+                hosts[slot] = node
+                return agg.remote(cfg, dims, node, cpus, task_timeout, task_retries)
+
+            self._actors = _Actors(self.ray, spawn, len(self._nodes), "Ray node aggregator",
+                                   boxed=True)
+            slots = len(self._nodes)
+        else:
+            remote = self.ray.remote(num_cpus=1, max_restarts=0)(_Actor)
+            self._actors = _Actors(self.ray, lambda slot: remote.remote(cfg, dims), self.workers)
+            slots = self.workers
         try:
             self._actors.start()
         except WorkerError:
             self.close()
             raise
-        self.scheduler = Scheduler(self._actors, self.workers, task_timeout, task_retries, batch,
+        self.scheduler = Scheduler(self._actors, slots, task_timeout, task_retries, batch,
                                    auto_batches=True)
 
     @property
