@@ -42,12 +42,12 @@ def block() -> str:
         minutes = (f"{sum(float(r['wall-clock (min)']) for r in finished) / len(finished):.1f}"
                    if finished else "—")
         if row is None:
-            lines.append(f"| {env} | | | | | running or not started | | | | 0 | — |")
+            lines.append(f"| {env} | | | | | not finished yet | | | | 0 of 6 | — |")
             continue
         cells = [row[f"paper {p}%"] for p in (25, 50, 75, 100)]
         ours = [row[f"ours {p}%"] for p in (25, 50, 75, 100)]
         lines.append(f"| {env} | " + " | ".join(cells) + " | " + " | ".join(ours)
-                     + f" | {len(finished)} of {len(done)} | {minutes} |")
+                     + f" | {len(finished)} of 6 | {minutes} |")
     return "\n".join([
         "Ratio of ES timesteps to TRPO timesteps at 25/50/75/100 % of TRPO's final score (lower "
         "is better; `—`: not reached within the budget, 1.25 × the paper's ES timesteps), our "
@@ -68,8 +68,8 @@ def block() -> str:
 def main() -> None:
     readme = ROOT / "README.md"
     text = readme.read_text(encoding="utf-8")
-    new, n = re.subn(r"(<!-- results:start -->\n).*?(\n<!-- results:end -->)",
-                     lambda m: m.group(1) + block() + m.group(2), text, flags=re.S)
+    new, n = re.subn(r"(<!-- results:start -->\n).*?(<!-- results:end -->)",
+                     lambda m: m.group(1) + block() + "\n" + m.group(2), text, flags=re.S)
     if n != 1:
         raise SystemExit("README.md has no <!-- results:start --> … <!-- results:end --> block")
     readme.write_text(new, encoding="utf-8")
