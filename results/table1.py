@@ -2,6 +2,7 @@
 
     python results/table1.py run [--out DIR]      # train / resume / evaluate what is missing
     python results/table1.py status [--out DIR]   # how far each run is
+    python results/table1.py verify [--out DIR]   # re-evaluate each run: its evaluation.json?
 
 Seeds 0-5 were fixed before any run; the order is the cheap environments first (all six
 seeds), then Hopper and Walker2d seeds 0-2, then their seeds 3-5 as time allows. Each run is
@@ -71,9 +72,27 @@ def status(out: Path) -> None:
               f"{evaluated}")
 
 
+def verify(out: Path) -> None:
+    """Re-run every recorded evaluation; any return that differs is reported and fails."""
+    import json
+
+    from escli.evaluate import evaluate
+
+    bad = 0
+    for record in sorted(out.glob("*/seed-*/evaluation.json")):
+        saved = json.loads(record.read_text(encoding="utf-8"))
+        got = evaluate(record.parent / saved["checkpoint"], saved["episodes"], saved["seed"])
+        same = got.returns == saved["returns"] and got.lengths == saved["lengths"]
+        bad += not same
+        print(f"{record.parent.relative_to(out)}: {'same' if same else 'DIFFERENT'} "
+              f"({saved['return_mean']:.2f} over {saved['episodes']} episodes)")
+    if bad:
+        raise SystemExit(f"{bad} runs did not evaluate to their evaluation.json")
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["run", "status"])
+    parser.add_argument("what", choices=["run", "status", "verify"])
     parser.add_argument("--out", type=Path, default=ROOT / "results")
     a = parser.parse_args()
-    (run_all if a.what == "run" else status)(a.out.resolve())
+    {"run": run_all, "status": status, "verify": verify}[a.what](a.out.resolve())
