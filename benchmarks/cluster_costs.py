@@ -4,8 +4,10 @@
 Measured on this machine: θ broadcast (`ray.put`), the master's CPU per task on the local
 backend and on a real multi-node Ray cluster (`ray.cluster_utils.Cluster`: three raylets, 12
 actors on 2 cores, tasks of one environment step, so the rollout itself is negligible and the
-master's share is what is measured), one task per message and 16 per message, the update
-(gradient + Adam) and one Humanoid-v5 environment step.
+master's share is what is measured), one task per message, 16 per message and through node
+aggregators, the update (gradient + Adam) and one Humanoid-v5 environment step. The master's
+CPU is its process time during the call minus what it spends idle over the same wall time
+(Ray's driver threads: heartbeats, gRPC), measured just before.
 
     python benchmarks/cluster_costs.py [--smoke]
 """
@@ -45,9 +47,19 @@ def per_task_seconds(backend_name: str, cfg, dim, obs_dim, tasks: int, workers: 
                       aggregate=aggregate) as b:
         theta, mean, std = np.zeros(dim, np.float32), np.zeros(obs_dim), np.ones(obs_dim)
         b.run_eval(theta, mean, std, np.arange(20), max_steps=1)  # warm up
+        idle = idle_cpu_rate()
         t0, c0 = time.perf_counter(), time.process_time()
         b.run_eval(theta, mean, std, np.arange(tasks), max_steps=1)
-        return (time.perf_counter() - t0) / tasks, (time.process_time() - c0) / tasks
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        return wall / tasks, max(cpu - idle * wall, 0.0) / tasks
+
+
+def idle_cpu_rate(seconds: float = 2.0) -> float:
+    """CPU seconds per second this process spends while idle (Ray's driver threads: heartbeats,
+    gRPC), subtracted so that what remains is the CPU the tasks cost."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    time.sleep(seconds)
+    return (time.process_time() - c0) / (time.perf_counter() - t0)
 
 
 def main() -> None:
