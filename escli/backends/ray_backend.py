@@ -114,6 +114,12 @@ class _Actors:
                 events.append(Loss(slot, type(e).__name__))
                 continue
             except self.ray.exceptions.RayTaskError as e:
+                cause = getattr(e, "cause", None)
+                if isinstance(cause, (self.ray.exceptions.RayActorError,
+                                      self.ray.exceptions.ActorUnschedulableError)):
+                    # an aggregator whose node's actors are gone: its node left, not a bug
+                    events.append(Loss(slot, type(cause).__name__))
+                    continue
                 raise WorkerError(f"a rollout failed in a {self.label}: "
                                   f"{str(e).strip().splitlines()[-1]}") from None
             events.append(Answer(slot, ref, result, busy))
