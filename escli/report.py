@@ -276,18 +276,25 @@ def plot_curves(curves, out_dir: Path) -> list[Path]:
     files = []
     for (name, env_id), (runs, t_g, mean_g) in curves.items():
         fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
-        for r in runs:
-            ax.plot(r.timesteps_k, r.eval_k, lw=0.8, alpha=0.5, label=f"seed {r.seed}")
-        _draw_group(ax, runs, t_g, mean_g, env_id, seeds=True)
+        _draw_group(ax, runs, t_g, mean_g, env_id, seeds=True)  # the seeds drawn once, there
         ax.set_title(f"{env_id}: job '{name}'")
         ax.legend(fontsize=7, loc="lower right")
-        fig.tight_layout()
-        for ext in ("png", "svg"):
-            path = out_dir / "figures" / f"{name}-{env_id.replace('/', '_')}.{ext}"
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fig.savefig(path)
-            files.append(path)
-        plt.close(fig)
+        files += _save_figure(fig, out_dir, f"{name}-{env_id.replace('/', '_')}")
+    return files
+
+
+def _save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
+    """`figures/<stem>.png` and `.svg`, then close the figure."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    files = []
+    for ext in ("png", "svg"):
+        path = out_dir / "figures" / f"{stem}.{ext}"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path)
+        files.append(path)
+    plt.close(fig)
     return files
 
 
@@ -335,15 +342,7 @@ def plot_grid(curves, out_dir: Path) -> list[Path]:
         ax.legend(fontsize=6, loc="lower right")
     fig.suptitle("es on this machine: evaluation return against timesteps, with the levels of "
                  "the paper's Table 1")
-    fig.tight_layout()
-    files = []
-    for ext in ("png", "svg"):
-        path = out_dir / "figures" / f"table1-grid.{ext}"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path)
-        files.append(path)
-    plt.close(fig)
-    return files
+    return _save_figure(fig, out_dir, "table1-grid")
 
 
 VIDEO_STEPS = 300  # `es report --videos`: steps recorded of one episode per group
