@@ -43,50 +43,43 @@ class NodeLeaves(RecordingReporter):
             threading.Timer(0.3, leave).start()
 
 
-def test_a_node_leaving_mid_iteration_loses_only_its_actors_tasks(tmp_path):
-    # the machine's own address: Ray canonicalises 127.0.0.1 to it when a driver connects
+@pytest.fixture
+def cluster():
+    """A head with 1 CPU and a node with 2 that a test may remove; the driver connected.
+    The machine's own address: Ray canonicalises 127.0.0.1 to it when a driver connects."""
     cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1,
                                                             "include_dashboard": False})
     try:
         leaving = cluster.add_node(num_cpus=2)
         cluster.wait_for_nodes()
         ray.init(address=cluster.address, log_to_driver=False)
-        # 3 actors on 3 CPUs: one on the head, two on the node that will leave
-        spec = small_spec(budget={"iterations": 6}, es={"population": 24},
-                          workers={"backend": "ray", "count": 3, "task_timeout": 60.0})
-        reporter = NodeLeaves(cluster, leaving)
-        start_run(spec, tmp_path / "cluster", reporter)
-        assert reporter.removed.is_set()
-        lost = [w for w in reporter.warnings if "Ray rollout actor" in w and "lost" in w]
-        assert lost, reporter.warnings
+        yield cluster, leaving
     finally:
         ray.shutdown()
         cluster.shutdown()
+
+
+def _leave_mid_run(tmp_path, cluster, workers: dict, who: str) -> None:
+    """Train with `workers` while a node leaves mid-iteration; a `who` is lost and replaced,
+    and θ is the serial run's."""
+    cluster, leaving = cluster
+    spec = small_spec(budget={"iterations": 6}, es={"population": 24},
+                      workers={"backend": "ray", "task_timeout": 60.0, **workers})
+    reporter = NodeLeaves(cluster, leaving)
+    start_run(spec, tmp_path / "cluster", reporter)
+    assert reporter.removed.is_set()
+    assert any(who in w and "lost" in w for w in reporter.warnings), reporter.warnings
     start_run(override(spec, {"workers.backend": "serial"}), tmp_path / "serial",
               RecordingReporter())
     assert theta(spec, tmp_path / "cluster").tobytes() == theta(spec, tmp_path / "serial").tobytes()
 
 
-def test_node_aggregators_give_the_same_theta_and_survive_a_node_leaving(tmp_path):
+def test_a_node_leaving_mid_iteration_loses_only_its_actors_tasks(tmp_path, cluster):
+    # 3 actors on 3 CPUs: one on the head, two on the node that will leave
+    _leave_mid_run(tmp_path, cluster, {"count": 3}, "Ray rollout actor")
+
+
+def test_node_aggregators_give_the_same_theta_and_survive_a_node_leaving(tmp_path, cluster):
     """`workers.aggregate`: one aggregator per node runs the master's batches on its node's
     actors; a node that leaves mid-iteration loses only its aggregator's batches."""
-    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1,
-                                                            "include_dashboard": False})
-    try:
-        leaving = cluster.add_node(num_cpus=2)
-        cluster.wait_for_nodes()
-        ray.init(address=cluster.address, log_to_driver=False)
-        spec = small_spec(budget={"iterations": 6}, es={"population": 24},
-                          workers={"backend": "ray", "aggregate": True, "task_timeout": 60.0})
-        reporter = NodeLeaves(cluster, leaving)
-        start_run(spec, tmp_path / "aggregated", reporter)
-        assert reporter.removed.is_set()
-        assert any("Ray node aggregator" in w and "lost" in w for w in reporter.warnings), \
-            reporter.warnings
-    finally:
-        ray.shutdown()
-        cluster.shutdown()
-    start_run(override(spec, {"workers.backend": "serial"}), tmp_path / "serial",
-              RecordingReporter())
-    assert theta(spec, tmp_path / "aggregated").tobytes() == theta(
-        spec, tmp_path / "serial").tobytes()
+    _leave_mid_run(tmp_path, cluster, {"aggregate": True}, "Ray node aggregator")
