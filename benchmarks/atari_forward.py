@@ -68,7 +68,7 @@ def main() -> None:
             policy = CNNPolicy(env.observation_space.shape, head, network, vbn, ref)
             policy.bind(policy.init_theta(np.random.default_rng(0)))
             stats = timed(policy.begin_episode, 3) if vbn else 0.0
-            x = obs.transpose(1, 2, 0)[None]
+            x = obs[None]
             np.testing.assert_allclose(policy.logits(x)[0], reference_logits(policy, obs),
                                        rtol=1e-3, atol=1e-4)
             ours = timed(lambda p=policy: p.act(obs), args.steps)

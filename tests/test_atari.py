@@ -67,10 +67,21 @@ def test_convolution_matches_nested_loops():
     layer = _Layer(3 * 4 * 4, 5, k=4, s=2, vbn=False)
     theta = rng.normal(size=layer.size).astype(np.float32)
     layer.bind(theta, 0)
-    fast = layer.affine(x)
+    fast = layer.affine(np.ascontiguousarray(x.transpose(0, 3, 1, 2)))  # reads (N, C, H, W)
     for n in range(2):
         np.testing.assert_allclose(fast[n], _slow_conv(x[n], layer.w, 4, 2), rtol=1e-5, atol=1e-5)
-    assert im2col(x, 4, 2).shape == (2 * 4 * 4, 48)
+
+
+def test_im2col_rows_are_the_patches_in_c_i_j_order():
+    x = np.random.default_rng(0).normal(size=(3, 2, 9, 10)).astype(np.float32)
+    cols = im2col(x[1:], 3, 2)  # a view that starts inside the array
+    oh, ow = 4, 4
+    assert cols.shape == (2 * oh * ow, 2 * 3 * 3) and cols.flags.c_contiguous
+    for n in range(2):
+        for y in range(oh):
+            for w in range(ow):
+                patch = x[1 + n, :, 2 * y : 2 * y + 3, 2 * w : 2 * w + 3]
+                assert np.array_equal(cols[(n * oh + y) * ow + w], patch.reshape(-1))
 
 
 def _slow_policy_logits(policy, obs_chw):
@@ -84,24 +95,24 @@ def _slow_policy_logits(policy, obs_chw):
         x = np.maximum(z, 0.0)
 
 
-@pytest.mark.parametrize("vbn", [False, True])
-def test_cnn_policy_matches_a_slow_reference(vbn):
+@pytest.mark.parametrize(("network", "vbn"), [("a3c", False), ("a3c", True), ("dqn", True)])
+def test_cnn_policy_matches_a_slow_reference(network, vbn):
     import gymnasium as gym
 
     rng = np.random.default_rng(1)
     shape = (4, 36, 36)
     ref = rng.random((8, *shape)).astype(np.float32)
     head = make_head(gym.spaces.Discrete(6), PolicySpec(action="categorical"))
-    policy = CNNPolicy(shape, head, "a3c", vbn, ref if vbn else None)
+    policy = CNNPolicy(shape, head, network, vbn, ref if vbn else None)
     theta = policy.init_theta(rng)
     theta += 0.1 * rng.normal(size=theta.size).astype(np.float32)  # γ, β, biases not trivial
     policy.bind(theta)
     policy.begin_episode()
     obs = rng.random(shape).astype(np.float32)
-    fast = policy.logits(obs.transpose(1, 2, 0)[None])[0]
+    fast = policy.logits(obs[None])[0]
     np.testing.assert_allclose(fast, _slow_policy_logits(policy, obs), rtol=1e-4, atol=1e-5)
     if vbn:  # statistics come from the reference batch: its first layer is standardised
-        z = policy.layers[0].affine(np.ascontiguousarray(ref.transpose(0, 2, 3, 1)))
+        z = policy.layers[0].affine(ref)
         normed = (z - policy.layers[0].mean) * policy.layers[0].inv_std
         np.testing.assert_allclose(normed.mean(axis=(0, 1, 2)), 0.0, atol=1e-4)
         np.testing.assert_allclose(normed.std(axis=(0, 1, 2)), 1.0, atol=1e-3)

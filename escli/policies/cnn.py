@@ -1,7 +1,10 @@
 """The Atari policy: the convolutional networks of Mnih et al., with virtual batch norm.
 
-Pure numpy, float32. Activations are kept channels-last (N, H, W, C), so a convolution is one
-im2col copy (a strided window view, reshaped) and one matrix product, with no transposes.
+Pure numpy, float32. A convolution is one im2col copy and one matrix product. Its input is
+channels-first (N, C, H, W), as the frames come, so each k-float row of a patch is contiguous
+in memory and im2col copies whole rows (see `im2col`); its output is channels-last
+(N·OH·OW, out), as the product gives it, turned channels-first (a small copy) only where another
+convolution reads it. The dense layer reads the last convolution's output channels-last.
 
 Virtual batch normalisation (Salimans et al. 2016; section 2.2 of the ES paper): a reference
 batch of observations is fixed at the start of training. Before each episode the statistics of
@@ -17,7 +20,6 @@ row is ordered (in_channel, kernel_row, kernel_col).
 from __future__ import annotations
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from escli.policies.heads import ActionHead
 from escli.policies.init import normc
@@ -31,11 +33,22 @@ VBN_EPS = 1e-5
 _VBN_CHUNK = 32  # reference-batch rows per forward pass, to bound im2col memory
 
 
-def im2col(x_nhwc: np.ndarray, k: int, s: int) -> np.ndarray:
-    """Patches (N·OH·OW, C·k·k) of a channels-last batch, each row ordered (c, i, j)."""
-    n, _, _, c = x_nhwc.shape
-    win = sliding_window_view(x_nhwc, (k, k), axis=(1, 2))[:, ::s, ::s]  # (N, OH, OW, C, k, k)
-    return win.reshape(-1, c * k * k)
+def im2col(x_nchw: np.ndarray, k: int, s: int) -> np.ndarray:
+    """Patches (N·OH·OW, C·k·k) of a channels-first float32 batch, each row ordered (c, i, j).
+
+    A patch is C·k rows of k floats, each contiguous in `x`. Copying float by float costs numpy
+    one inner loop per k-float row (that, not the bytes, was most of a Pong step's im2col), so
+    `x` is viewed as items of k floats (a void dtype, copied as raw bytes: the values are
+    exactly `x`'s) at overlapping window offsets, and the copy moves whole rows.
+    """
+    x = np.ascontiguousarray(x_nchw, dtype=np.float32)
+    n, c, h, w = x.shape
+    oh, ow, f = conv_out(h, k, s), conv_out(w, k, s), x.itemsize
+    rows = np.ndarray((n, oh, ow, c, k), np.dtype(f"V{k * f}"), buffer=x,
+                      strides=(c * h * w * f, s * w * f, s * f, h * w * f, w * f))
+    cols = np.empty((n * oh * ow, c * k * k), np.float32)
+    cols.view(rows.dtype).reshape(rows.shape)[...] = rows
+    return cols
 
 
 def conv_out(size: int, k: int, s: int) -> int:
@@ -45,8 +58,10 @@ def conv_out(size: int, k: int, s: int) -> int:
 class _Layer:
     """One affine layer over θ: a conv (k > 0) or dense (k == 0), optionally VBN-normalised."""
 
-    def __init__(self, fan_in: int, out: int, k: int, s: int, vbn: bool, last: bool = False):
+    def __init__(self, fan_in: int, out: int, k: int, s: int, vbn: bool, last: bool = False,
+                 chw_out: bool = False):
         self.fan_in, self.out, self.k, self.s, self.vbn, self.last = fan_in, out, k, s, vbn, last
+        self.chw_out = chw_out  # another convolution reads the output: hand it channels-first
         self.size = fan_in * out + (2 * out if vbn else out)
         self.mean = np.zeros(out, np.float32)
         self.inv_std = np.ones(out, np.float32)
@@ -62,15 +77,20 @@ class _Layer:
         return pos + self.out
 
     def affine(self, x: np.ndarray) -> np.ndarray:
-        """Pre-activation: (N, H, W, C) → (N, OH, OW, out) for a conv, (N, F) → (N, out) dense."""
+        """Pre-activation: (N, C, H, W) → (N, OH, OW, out) for a conv, (N, …) → (N, out) dense."""
         if self.k:
             n = x.shape[0]
-            oh, ow = conv_out(x.shape[1], self.k, self.s), conv_out(x.shape[2], self.k, self.s)
+            oh, ow = conv_out(x.shape[2], self.k, self.s), conv_out(x.shape[3], self.k, self.s)
             return (im2col(x, self.k, self.s) @ self.w).reshape(n, oh, ow, self.out)
         return x.reshape(x.shape[0], -1) @ self.w
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        return self.activate(self.affine(x))
+        return self.output(self.affine(x))
+
+    def output(self, z: np.ndarray) -> np.ndarray:
+        """The activation, laid out as the next layer reads it."""
+        a = self.activate(z)
+        return np.ascontiguousarray(a.transpose(0, 3, 1, 2)) if self.chw_out else a
 
     def activate(self, z: np.ndarray) -> np.ndarray:
         """Normalise (VBN) or add the bias, then ReLU; the output layer only adds its bias."""
@@ -100,8 +120,8 @@ class CNNPolicy:
         convs, dense = ARCHITECTURES[network]
         c, h, w = obs_shape
         self.layers: list[_Layer] = []
-        for channels, k, s in convs:
-            self.layers.append(_Layer(c * k * k, channels, k, s, vbn))
+        for i, (channels, k, s) in enumerate(convs):
+            self.layers.append(_Layer(c * k * k, channels, k, s, vbn, chw_out=i + 1 < len(convs)))
             c, h, w = channels, conv_out(h, k, s), conv_out(w, k, s)
         self.layers.append(_Layer(c * h * w, dense, 0, 0, vbn))
         self.layers.append(_Layer(dense, head.out_dim, 0, 0, False, last=True))
@@ -136,18 +156,18 @@ class CNNPolicy:
         """Fix each normalised layer's statistics on the reference batch under the bound θ."""
         if not self.vbn:
             return
-        x = np.ascontiguousarray(self.reference_batch.transpose(0, 2, 3, 1))
+        x = self.reference_batch
         for layer in self.layers[:-1]:
             z = np.concatenate([layer.affine(x[i : i + _VBN_CHUNK])
                                 for i in range(0, len(x), _VBN_CHUNK)])
             layer.fit_stats(z)
-            x = layer.activate(z)
+            x = layer.output(z)
 
-    def logits(self, x_nhwc: np.ndarray) -> np.ndarray:
+    def logits(self, x_nchw: np.ndarray) -> np.ndarray:
+        """(N, n_out) outputs for a batch of stacked frames (N, C, H, W)."""
         for layer in self.layers:
-            x_nhwc = layer(x_nhwc)
-        return x_nhwc
+            x_nchw = layer(x_nchw)
+        return x_nchw
 
     def act(self, obs) -> int:
-        x = np.asarray(obs, np.float32).transpose(1, 2, 0)[None]
-        return self.head(self.logits(x)[0])
+        return self.head(self.logits(np.asarray(obs, np.float32)[None])[0])
