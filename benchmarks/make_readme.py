@@ -10,14 +10,15 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ORDER = ("throughput", "scaling", "update", "memory", "atari_forward", "atari_preprocessing",
-         "cluster_costs")
+         "atari_throughput", "cluster_costs")
 TARGETS = {
     "throughput": "target >= 0.95 at W = 2 with 40 pairs",
     "scaling": "target speed-up >= 1.9; outside-rollout share < 3 %",
     "update": "target >= 50 % of the copy bandwidth",
     "memory": "target: total < 1.3 GB with the 1 GB table; warm start < 1 s",
     "atari_forward": "no target: our im2col CNN against a position-by-position numpy reference",
-    "atari_preprocessing": "issue 15's target: 2× the wrapper stack (with the CNN, end to end)",
+    "atari_preprocessing": "the environment side alone; the end-to-end target is atari_throughput's",
+    "atari_throughput": "issue 15's target: es >= 2x the path it replaced, end to end",
     "cluster_costs": "a model, not a measurement of a cluster: see docs/scaling.md",
 }
 

@@ -161,8 +161,11 @@ class RolloutWorker:
         self.env.close()
 
 
-# Worker processes run one episode at a time on one core: BLAS threads would only contend.
-ONE_BLAS_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+# Worker processes run one episode at a time on one core: BLAS threads, or OpenCV's (Atari's
+# resize: 64 µs a frame alone against 88 µs with its default pool, beside another worker; the
+# same pixels), would only contend.
+ONE_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                               "OPENCV_FOR_THREADS_NUM")}
 
 
 def _min(a: int | None, b: int | None) -> int | None:

@@ -19,7 +19,7 @@ import time
 import traceback
 from multiprocessing.connection import wait
 
-from escli.backends.base import ONE_BLAS_THREAD, Backend, ParamBlock, RolloutConfig, RolloutWorker
+from escli.backends.base import ONE_THREAD, Backend, ParamBlock, RolloutConfig, RolloutWorker
 from escli.backends.scheduler import Answer, Loss, Scheduler
 from escli.errors import WorkerError
 from escli.noise import NoiseTable
@@ -55,8 +55,8 @@ def _worker_main(cfg: RolloutConfig, noise_handle, params_name: str, dims, conn)
 @contextlib.contextmanager
 def _one_blas_thread():
     """Spawned children inherit the environment: make their BLAS single-threaded."""
-    saved = {k: os.environ.get(k) for k in ONE_BLAS_THREAD}
-    os.environ.update(ONE_BLAS_THREAD)
+    saved = {k: os.environ.get(k) for k in ONE_THREAD}
+    os.environ.update(ONE_THREAD)
     try:
         yield
     finally:

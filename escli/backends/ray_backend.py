@@ -17,7 +17,7 @@ from __future__ import annotations
 import os
 import time
 
-from escli.backends.base import ONE_BLAS_THREAD, Backend, ParamBlock, RolloutConfig, RolloutWorker
+from escli.backends.base import ONE_THREAD, Backend, ParamBlock, RolloutConfig, RolloutWorker
 from escli.backends.scheduler import Answer, Loss, Scheduler, TaskBatch
 from escli.errors import UsageError, WorkerError
 
@@ -37,7 +37,7 @@ def connect(address: str | None, dashboard: bool, cpus: int | None):
     ray = _import_ray()
     if ray.is_initialized():
         return False
-    env = {"env_vars": ONE_BLAS_THREAD}
+    env = {"env_vars": ONE_THREAD}
     if address:
         ray.init(address=address, runtime_env=env, include_dashboard=dashboard,
                  log_to_driver=False)
