@@ -13,6 +13,13 @@ within minutes), so each `es` run is sandwiched between two ceiling runs, C E C 
 is taken against the mean of its two neighbours; the reported ratio is the median of rounds.
 The es policies also learn during the run, which the ceiling's do not; that difference stays.
 
+The raw ceiling is the same loop without gymnasium: per step the same MLP, `data.ctrl[:] = a`,
+`mujoco.mj_step(model, data, nstep=frame_skip)` and the observation built into a preallocated
+buffer (`escli.mujoco_direct`'s `_observe`), episodes ended by the environment's health check
+and its 1,000-step limit, reset by gymnasium's own `reset`. Nothing cheaper gives the same
+episodes, so es/raw is the share of the physics' rate that es keeps. Each es run sits between
+ceiling and raw runs (C R E C R E … C R).
+
     python benchmarks/throughput.py [--seconds 10] [--rounds 3] [--envs Hopper-v5 ...] [--smoke]
 """
 
@@ -29,7 +36,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import es_run_rows, print_table, save, steady_rate  # noqa: E402
 
-ENVS = ("Hopper-v5", "HalfCheetah-v5")
+ENVS = ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5")
 SIGMA, POOL = 0.02, 64  # the jobs' σ; perturbed weight sets a ceiling process cycles through
 
 
@@ -56,6 +63,41 @@ def _ceiling_loop(env_id: str, seconds: float, seed: int, out) -> None:
             if terminated or truncated:
                 obs, _ = env.reset()
                 episodes += 1
+                w1, b1, w2, b2, w3, b3 = pool[episodes % POOL]
+    out.put(steps)
+
+
+def _raw_loop(env_id: str, seconds: float, seed: int, out) -> None:
+    import gymnasium as gym
+    import mujoco
+    import numpy as np
+
+    from escli.mujoco_direct import DIRECT
+
+    env = gym.make(env_id)
+    u = env.unwrapped
+    direct = DIRECT[type(u).__module__, type(u).__name__](u)
+    model, data, nstep, limit = u.model, u.data, u.frame_skip, env.spec.max_episode_steps
+    healthy = getattr(direct, "_is_healthy", lambda: True)
+    rng = np.random.default_rng(seed)
+    o, a = env.observation_space.shape[0], env.action_space.shape[0]
+    theta0 = _theta0(rng, o, a)
+    pool = [[(p + SIGMA * rng.standard_normal(p.shape)).astype(np.float32) for p in theta0]
+            for _ in range(POOL)]
+    u.reset(seed=seed)
+    obs = direct._observe()
+    w1, b1, w2, b2, w3, b3 = pool[0]
+    steps, episodes, t, end = 0, 0, 0, time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        for _ in range(50):
+            x = np.asarray(obs, np.float32)
+            data.ctrl[:] = np.tanh(np.tanh(x @ w1 + b1) @ w2 + b2) @ w3 + b3
+            mujoco.mj_step(model, data, nstep=nstep)
+            obs = direct._observe()
+            steps, t = steps + 1, t + 1
+            if t == limit or not healthy():
+                u.reset()
+                obs, t, episodes = direct._observe(), 0, episodes + 1
                 w1, b1, w2, b2, w3, b3 = pool[episodes % POOL]
     out.put(steps)
 
@@ -100,11 +142,12 @@ def physics_row(env_id: str, episodes: int) -> dict:
             "θ0 ± σε / θ0": f"{us['θ0 ± σε'] / us['θ0']:.3f}"}
 
 
-def ceiling(env_id: str, workers: int, seconds: float) -> float:
+def ceiling(env_id: str, workers: int, seconds: float, loop=_ceiling_loop) -> float:
+    """Steps/s of `workers` processes each running `loop` (the gymnasium or the raw one)."""
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
     os.environ.update({k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")})
-    procs = [ctx.Process(target=_ceiling_loop, args=(env_id, seconds, i, q)) for i in range(workers)]
+    procs = [ctx.Process(target=loop, args=(env_id, seconds, i, q)) for i in range(workers)]
     for p in procs:
         p.start()
     total = sum(q.get() for _ in procs)
@@ -114,14 +157,16 @@ def ceiling(env_id: str, workers: int, seconds: float) -> float:
 
 
 def sandwich(env_id: str, workers: int, seconds: float, population: int,
-             rounds: int) -> tuple[list[float], list[list[dict]]]:
-    """C E C E … C: ceiling steps/s (rounds + 1 runs) and the es runs' progress rows between
-    them; es run r is compared with the mean of ceiling runs r and r + 1."""
-    ceilings, runs = [ceiling(env_id, workers, seconds)], []
-    for _ in range(rounds):
-        runs.append(es_run_rows(env_id, workers, seconds, population))
+             rounds: int) -> tuple[list[float], list[float], list[list[dict]]]:
+    """C R E C R E … C R: gymnasium and raw ceiling steps/s (rounds + 1 runs each) and the es
+    runs' progress rows between them; es run r is compared with ceiling runs r and r + 1."""
+    ceilings, raws, runs = [], [], []
+    for r in range(rounds + 1):
         ceilings.append(ceiling(env_id, workers, seconds))
-    return ceilings, runs
+        raws.append(ceiling(env_id, workers, seconds, _raw_loop))
+        if r < rounds:
+            runs.append(es_run_rows(env_id, workers, seconds, population))
+    return ceilings, raws, runs
 
 
 def ratios(ceilings: list[float], runs: list[list[dict]]) -> list[float]:
@@ -130,17 +175,19 @@ def ratios(ceilings: list[float], runs: list[list[dict]]) -> list[float]:
 
 
 def row(env_id: str, workers: int, seconds: float, population: int, rounds: int) -> dict:
-    ceilings, runs = sandwich(env_id, workers, seconds, population, rounds)
-    got = ratios(ceilings, runs)
+    ceilings, raws, runs = sandwich(env_id, workers, seconds, population, rounds)
+    got, raw = ratios(ceilings, runs), ratios(raws, runs)
     return {"env": env_id, "W": workers,
             "ceiling steps/s": f"{statistics.median(ceilings):,.0f}",
+            "raw steps/s": f"{statistics.median(raws):,.0f}",
             "es steps/s": f"{statistics.median(steady_rate(r) for r in runs):,.0f}",
             "es/ceiling": f"{statistics.median(got):.3f}",
-            "rounds (min-max)": f"{min(got):.3f}-{max(got):.3f}"}
+            "rounds (min-max)": f"{min(got):.3f}-{max(got):.3f}",
+            "es/raw": f"{statistics.median(raw):.3f}"}
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description="es train steps/s against a raw gymnasium ceiling")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--population", type=int, default=40)
@@ -152,9 +199,11 @@ def main() -> None:
     rows = [row(env_id, workers, args.seconds, args.population, args.rounds)
             for env_id in args.envs for workers in (1, 2)]
     at_two = [float(r["es/ceiling"]) for r in rows if r["W"] == 2]
+    raw_two = [float(r["es/raw"]) for r in rows if r["W"] == 2]
     rows += [physics_row(env_id, 2 if args.smoke else 30) for env_id in args.envs]
     print_table([r for r in rows if "W" in r])
     print_table([r for r in rows if "W" not in r])
+    print(f"es/raw at W=2 (worst env, median of rounds): {min(raw_two):.3f} (target >= 0.90)")
     save("throughput", " ".join(["python benchmarks/throughput.py", *sys.argv[1:]]), rows,
          "es/ceiling at W=2 (worst env, median of rounds)", min(at_two), args.smoke)
 

@@ -97,15 +97,25 @@ class Hopper(_Locomotion):
         self._hr, self._terminate = env._healthy_reward, env._terminate_when_unhealthy
         self._z_range, self._angle_range = env._healthy_z_range, env._healthy_angle_range
         self._state_range = getattr(env, "_healthy_state_range", None)  # Hopper only
+        self._nq2 = self.model.nq - 2
+        self._state = np.empty(self._nq2 + self.model.nv)
+        self._scalar_range = self._state_range is not None and np.ndim(self._state_range) == 1
 
     def _is_healthy(self) -> bool:  # gymnasium's `is_healthy`, term by term
         z, angle = self.qpos[1:3]
-        state = np.concatenate((self.qpos.flat, self.qvel.flat))[2:]  # state_vector()[2:]
-        min_state, max_state = self._state_range
         min_z, max_z = self._z_range
         min_angle, max_angle = self._angle_range
-        healthy_state = np.all(np.logical_and(min_state < state, state < max_state))
-        return all((healthy_state, min_z < z < max_z, min_angle < angle < max_angle))
+        if not (min_z < z < max_z and min_angle < angle < max_angle):
+            return False
+        min_state, max_state = self._state_range
+        state = self._state  # state_vector()[2:]
+        state[: self._nq2] = self.qpos[2:]
+        state[self._nq2 :] = self.qvel
+        if self._scalar_range:
+            # all(lo < s < hi) for scalar bounds, as two reductions; a NaN makes min and max
+            # NaN and the comparison False, as it makes gymnasium's elementwise test False
+            return bool(min_state < state.min() and state.max() < max_state)
+        return bool(np.all(np.logical_and(min_state < state, state < max_state)))
 
     def step(self, action):
         x_before = self.qpos[0]

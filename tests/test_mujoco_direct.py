@@ -86,6 +86,23 @@ def test_kwargs_it_reads_from_the_instance():
         _same_episode(reference, direct, seed, lambda o, t: rng.uniform(-1, 1, 3).astype(np.float32))
 
 
+@pytest.mark.parametrize("state_range", [None, ([-100.0] * 10, [100.0] * 10), (-0.5, 0.5)])
+def test_hopper_health_agrees_on_odd_states(state_range):
+    """The health test by two reductions (scalar bounds) or elementwise (array bounds) says
+    what gymnasium's says, for states in range, out of range, infinite and NaN."""
+    kwargs = {} if state_range is None else {"healthy_state_range": state_range}
+    reference, direct = _pair("Hopper-v5", kwargs)
+    reference.reset(seed=0)
+    for index, value in [(None, None), (4, 150.0), (4, -0.7), (7, np.inf), (7, -np.inf),
+                         (5, np.nan), (1, np.nan)]:
+        qpos, qvel = reference.init_qpos.copy(), reference.init_qvel.copy()
+        if index is not None:
+            (qpos if index < qpos.size else qvel)[index % qpos.size] = value
+        reference.set_state(qpos, qvel)
+        direct.unwrapped.set_state(qpos, qvel)
+        assert direct._is_healthy() == reference.is_healthy, (index, value)
+
+
 def test_gymnasium_where_not_conformance_tested():
     assert stepping(gym.make("Hopper-v5"), EnvSpec(id="Hopper-v5")) == "direct MuJoCo"
     for spec in (EnvSpec(id="Hopper-v5", direct=False), EnvSpec(id="Ant-v5"),
