@@ -12,7 +12,8 @@ HERE = Path(__file__).resolve().parent
 ORDER = ("throughput", "scaling", "update", "memory", "atari_forward", "atari_preprocessing",
          "atari_throughput", "cluster_costs")
 TARGETS = {
-    "throughput": "target >= 0.95 at W = 2 with 40 pairs",
+    "throughput": "issue 15's targets at W = 2 with 40 pairs: es/ceiling >= 1.15 on each env, "
+                  "es/raw >= 0.90 (its column)",
     "scaling": "target speed-up >= 1.9; outside-rollout share < 3 %",
     "update": "target >= 50 % of the copy bandwidth",
     "memory": "target: total < 1.3 GB with the 1 GB table; warm start < 1 s",
