@@ -14,7 +14,8 @@ Three measurements on the same cores, each W processes (es: W workers) for `--se
 - **raw**: the emulator with the same network and nothing else: per agent step, `frame_skip`
   `ale.act` calls with a uniformly random action and the current network's forward pass on one
   fixed stacked observation (no screen read, no resize, no frame stack); `begin_episode` per
-  episode. The ceiling for any preprocessing.
+  episode. The ceiling for any preprocessing: raw/before bounds what work on the environment
+  side can give with this network, the rest being the emulator and the forward pass.
 
 The machine's speed drifts, so each es run sits between two runs of each of the others,
 B R E B R E … B R, and is compared with the mean of its neighbours; figures are medians of
