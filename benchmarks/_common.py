@@ -25,6 +25,24 @@ def machine() -> dict:
             "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")}
 
 
+def process_rate(loop, workers: int, seconds: float, *args) -> float:
+    """Steps/s of `workers` spawned single-threaded processes, process i running
+    `loop(*args, seconds, i, queue)`, which steps for `seconds` and puts its step count on the
+    queue."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    os.environ.update({k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")})
+    procs = [ctx.Process(target=loop, args=(*args, seconds, i, q)) for i in range(workers)]
+    for p in procs:
+        p.start()
+    total = sum(q.get() for _ in procs)
+    for p in procs:
+        p.join()
+    return total / seconds
+
+
 def timed(fn, repeat: int = 3) -> float:
     """Median wall seconds of `repeat` calls of `fn`."""
     times = []

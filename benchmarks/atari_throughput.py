@@ -27,8 +27,6 @@ rounds.
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
-import os
 import statistics
 import sys
 import tempfile
@@ -38,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import _Quiet, print_table, save, steady_rate  # noqa: E402
+from _common import _Quiet, print_table, process_rate, save, steady_rate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 JOB = ROOT / "jobs" / "pong.toml"
@@ -104,7 +102,7 @@ def _setup(spec, previous: bool):
     return env, policy, policy.init_theta(np.random.default_rng(0))
 
 
-def _loop(kind: str, seconds: float, seed: int, smoke: bool, out) -> None:
+def _loop(kind: str, smoke: bool, seconds: float, seed: int, out) -> None:
     from escli.rollouts import rollout
 
     spec = job_spec(smoke)
@@ -137,16 +135,7 @@ def _loop(kind: str, seconds: float, seed: int, smoke: bool, out) -> None:
 
 def loops(kind: str, workers: int, seconds: float, smoke: bool) -> float:
     """Agent steps/s of `workers` processes each running `_loop(kind)` for `seconds`."""
-    ctx = mp.get_context("spawn")
-    q = ctx.Queue()
-    os.environ.update({k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")})
-    procs = [ctx.Process(target=_loop, args=(kind, seconds, i, smoke, q)) for i in range(workers)]
-    for p in procs:
-        p.start()
-    total = sum(q.get() for _ in procs)
-    for p in procs:
-        p.join()
-    return total / seconds
+    return process_rate(_loop, workers, seconds, kind, smoke)
 
 
 def es_rate(workers: int, seconds: float, smoke: bool) -> float:

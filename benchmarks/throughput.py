@@ -26,15 +26,13 @@ ceiling and raw runs (C R E C R E … C R).
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
-import os
 import statistics
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import es_run_rows, print_table, save, steady_rate  # noqa: E402
+from _common import es_run_rows, print_table, process_rate, save, steady_rate  # noqa: E402
 
 ENVS = ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5")
 SIGMA, POOL = 0.02, 64  # the jobs' σ; perturbed weight sets a ceiling process cycles through
@@ -144,16 +142,7 @@ def physics_row(env_id: str, episodes: int) -> dict:
 
 def ceiling(env_id: str, workers: int, seconds: float, loop=_ceiling_loop) -> float:
     """Steps/s of `workers` processes each running `loop` (the gymnasium or the raw one)."""
-    ctx = mp.get_context("spawn")
-    q = ctx.Queue()
-    os.environ.update({k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")})
-    procs = [ctx.Process(target=loop, args=(env_id, seconds, i, q)) for i in range(workers)]
-    for p in procs:
-        p.start()
-    total = sum(q.get() for _ in procs)
-    for p in procs:
-        p.join()
-    return total / seconds
+    return process_rate(loop, workers, seconds, env_id)
 
 
 def sandwich(env_id: str, workers: int, seconds: float, population: int,
