@@ -3,7 +3,7 @@
 Pure numpy, float32. A convolution is one im2col copy and one matrix product. Its input is
 channels-first (N, C, H, W), as the frames come, so each k-float row of a patch is contiguous
 in memory and im2col copies whole rows (see `im2col`); its output is channels-last
-(N·OH·OW, out), as the product gives it, turned channels-first (a small copy) only where another
+(N, OH, OW, out), as the product gives it, turned channels-first (a small copy) only where another
 convolution reads it. The dense layer reads the last convolution's output channels-last.
 
 Virtual batch normalisation (Salimans et al. 2016; section 2.2 of the ES paper): a reference
