@@ -59,6 +59,10 @@ class Report:
     warnings: list[str]
 
 
+
+def _seeds(n: int) -> str:
+    return f"{n} seed" if n == 1 else f"{n} seeds"
+
 def load_run(run_dir: Path) -> Run:
     job = rundir.job_file(run_dir)
     spec = from_toml(job.read_text(encoding="utf-8"), job)
@@ -304,7 +308,7 @@ def _draw_group(ax, runs, t_g, mean_g, env_id: str, seeds: bool) -> None:
     for r in runs if seeds else []:
         ax.plot(r.timesteps_k, r.eval_k, lw=0.8, alpha=0.5, label=f"seed {r.seed}")
     ax.plot(t_g, mean_g, lw=2.5 if seeds else 1.8, color="black",
-            label=f"mean of {len(runs)} seeds")
+            label=f"mean of {_seeds(len(runs))}")
     for k, lv in enumerate(paper.levels_for(env_id)):
         ax.axhline(lv.trpo_score, color="tab:red", lw=0.7, ls="--")
         ax.plot([lv.trpo_timesteps], [lv.trpo_score], "v", color="tab:red",
@@ -338,7 +342,7 @@ def plot_grid(curves, out_dir: Path) -> list[Path]:
             continue
         runs, t_g, mean_g = by_env[env_id]
         _draw_group(ax, runs, t_g, mean_g, env_id, seeds=True)
-        ax.set_title(f"{env_id} ({len(runs)} seeds)", fontsize=10)
+        ax.set_title(f"{env_id} ({_seeds(len(runs))})", fontsize=10)
         ax.legend(fontsize=6, loc="lower right")
     fig.suptitle("es on this machine: evaluation return against timesteps, with the levels of "
                  "the paper's Table 1")
