@@ -63,6 +63,7 @@ class Report:
 def _seeds(n: int) -> str:
     return f"{n} seed" if n == 1 else f"{n} seeds"
 
+
 def load_run(run_dir: Path) -> Run:
     job = rundir.job_file(run_dir)
     spec = from_toml(job.read_text(encoding="utf-8"), job)
