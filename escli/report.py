@@ -59,7 +59,6 @@ class Report:
     warnings: list[str]
 
 
-
 def _seeds(n: int) -> str:
     return f"{n} seed" if n == 1 else f"{n} seeds"
 
