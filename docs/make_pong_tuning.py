@@ -71,23 +71,30 @@ def write() -> Path:
              f"- Machine: {os.cpu_count()} cores ({platform.machine()}); budget {BUDGET:,} agent "
              f"steps ({4 * BUDGET:,} frames) per run; tuning seed {SEED}, never reported.",
              "- Measures: the last and the best evaluation return (2 episodes, up to 30 no-ops), "
-             "the population's mean return in the last iteration, updates done, wall time.", "",
+             "the population's mean return in the last iteration and averaged over the first "
+             "and the last 10 updates (20 episodes each: a steadier sign of a climb than two "
+             "evaluation episodes), updates done, wall time.", "",
              "| variant | changes | updates | last eval | best eval | population mean | "
-             "wall (min) |", "|---|---|---|---|---|---|---|"]
+             "population mean, first / last 10 updates | wall (min) |",
+             "|---|---|---|---|---|---|---|---|"]
     for variant, (what, _) in VARIANTS.items():
         path = run_dir(variant)
         if not (path / "progress.csv").is_file():
-            lines.append(f"| {variant} | {what} | — | — | — | — | — |")
+            lines.append(f"| {variant} | {what} | — | — | — | — | — | — |")
             continue
         rows = _rows(path)
         evals = [float(r["eval_return_mean"]) for r in rows if r["eval_return_mean"]]
-        pop = next((r["return_mean"] for r in reversed(rows) if r["return_mean"]), "")
+        means = [float(r["return_mean"]) for r in rows if r["return_mean"]]
         done = "" if _finished(path) else " (unfinished)"
+        if not means:
+            lines.append(f"| {variant}{done} | {what} | {rows[-1]['iteration']} | — | — | — | — | — |")
+            continue
+        first, last = means[:10], means[-10:]
         lines.append(f"| {variant}{done} | {what} | {rows[-1]['iteration']} | "
                      f"{f'{evals[-1]:.1f}' if evals else '—'} | "
-                     f"{f'{max(evals):.1f}' if evals else '—'} | "
-                     f"{float(pop):.1f} | {float(rows[-1]['time_s']) / 60:.0f} |" if pop else
-                     f"| {variant}{done} | {what} | {rows[-1]['iteration']} | — | — | — | — |")
+                     f"{f'{max(evals):.1f}' if evals else '—'} | {means[-1]:.1f} | "
+                     f"{sum(first) / len(first):.1f} / {sum(last) / len(last):.1f} | "
+                     f"{float(rows[-1]['time_s']) / 60:.0f} |")
     path = ROOT / "docs" / "pong-tuning.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
