@@ -96,6 +96,9 @@ def write() -> Path:
                      f"{sum(first) / len(first):.1f} / {sum(last) / len(last):.1f} | "
                      f"{float(rows[-1]['time_s']) / 60:.0f} |")
     path = ROOT / "docs" / "pong-tuning.md"
+    conclusions = ROOT / "docs" / "pong-tuning-conclusions.md"
+    if conclusions.is_file():  # the reading of the table, written by a person, kept beside it
+        lines += ["", conclusions.read_text(encoding="utf-8").rstrip()]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
