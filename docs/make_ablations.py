@@ -22,6 +22,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from _generated import main, write_page
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "ablation-runs"
@@ -194,18 +195,8 @@ def write() -> Path:
                 t50 = "not reached" if m["t50"] is None else f"{m['t50']:,}"
                 lines.append(f"| {variant} | {env_id} | {s} | " + " | ".join(cells)
                              + f" | {t50} | {m['wall_s']:,.0f} |")
-    path = ROOT / "docs" / "ablations.md"
-    conclusions = ROOT / "docs" / "ablations-conclusions.md"
-    if conclusions.is_file():  # the reading of the table, written by a person, kept beside it
-        lines += ["", conclusions.read_text(encoding="utf-8").rstrip()]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
+    return write_page("ablations", lines)
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] == ["run"]:
-        run_all()
-    elif sys.argv[1:] == ["write"]:
-        print(write())
-    else:
-        sys.exit("usage: python docs/make_ablations.py run|write")
+    main("make_ablations.py", run_all, write)

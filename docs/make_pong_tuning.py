@@ -19,6 +19,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from _generated import main, write_page
+
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "pong-tuning-runs"
 ES = str(Path(sys.executable).with_name("es"))
@@ -95,18 +97,8 @@ def write() -> Path:
                      f"{f'{max(evals):.1f}' if evals else '—'} | {means[-1]:.1f} | "
                      f"{sum(first) / len(first):.1f} / {sum(last) / len(last):.1f} | "
                      f"{float(rows[-1]['time_s']) / 60:.0f} |")
-    path = ROOT / "docs" / "pong-tuning.md"
-    conclusions = ROOT / "docs" / "pong-tuning-conclusions.md"
-    if conclusions.is_file():  # the reading of the table, written by a person, kept beside it
-        lines += ["", conclusions.read_text(encoding="utf-8").rstrip()]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
+    return write_page("pong-tuning", lines)
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] == ["run"]:
-        run_all()
-    elif sys.argv[1:] == ["write"]:
-        print(write())
-    else:
-        sys.exit("usage: python docs/make_pong_tuning.py run|write")
+    main("make_pong_tuning.py", run_all, write)

@@ -1,0 +1,28 @@
+"""What docs/make_ablations.py and docs/make_pong_tuning.py share: writing a generated page with
+its hand-written reading appended, and their `run|write` command line."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+DOCS = Path(__file__).resolve().parent
+
+
+def write_page(name: str, lines: list[str]) -> Path:
+    """docs/<name>.md from `lines`, then docs/<name>-conclusions.md if a person wrote one."""
+    conclusions = DOCS / f"{name}-conclusions.md"
+    if conclusions.is_file():  # the reading of the table, written by a person, kept beside it
+        lines = [*lines, "", conclusions.read_text(encoding="utf-8").rstrip()]
+    path = DOCS / f"{name}.md"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def main(script: str, run_all, write) -> None:
+    if sys.argv[1:] == ["run"]:
+        run_all()
+    elif sys.argv[1:] == ["write"]:
+        print(write())
+    else:
+        sys.exit(f"usage: python docs/{script} run|write")
