@@ -34,7 +34,18 @@ VARIANTS = {  # name → (what changes, overrides of jobs/pong.toml)
     "lr-0.03": ("es.learning_rate = 0.03", {"es.learning_rate": "0.03"}),
     "cap-2000": ("es.episode_cap = 2000", {"es.episode_cap": "2000"}),
     "dqn": ("policy.network = 'dqn'", {"policy.network": "dqn"}),
+    # Added after the six above: with 10 pairs, Adam's steps are mostly noise (θ's norm grows
+    # like a random walk), so these try more pairs for the same steps per update (short capped
+    # rollouts) and smaller steps.
+    "cap-250-pop-40": ("es.population = 40, es.episode_cap = 250 (the same agent steps per "
+                       "update as the shipped job, four times the pairs)",
+                       {"es.population": "40", "es.episode_cap": "250"}),
+    "lr-0.003": ("es.learning_rate = 0.003", {"es.learning_rate": "0.003"}),
 }
+# The second stage: variants chosen by hand from the first (docs/pong-tuning-conclusions.md),
+# continued on the same seed to LONGER_BUDGET agent steps.
+LONGER: tuple[str, ...] = ()
+LONGER_BUDGET = 5_000_000
 
 
 def run_dir(variant: str) -> Path:
@@ -46,8 +57,16 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def _finished(path: Path) -> bool:
-    return (path / "progress.csv").is_file() and int(_rows(path)[-1]["timesteps"]) >= BUDGET
+def _finished(path: Path, budget: int = BUDGET) -> bool:
+    return (path / "progress.csv").is_file() and int(_rows(path)[-1]["timesteps"]) >= budget
+
+
+def _upto(rows: list[dict[str, str]], budget: int) -> list[dict[str, str]]:
+    """The rows of a run's first `budget` agent steps (up to the update that crossed it)."""
+    for i, row in enumerate(rows):
+        if int(row["timesteps"]) >= budget:
+            return rows[:i + 1]
+    return rows
 
 
 def run_all() -> None:
@@ -62,8 +81,24 @@ def run_all() -> None:
                     str(BUDGET), "--out", f"docs/pong-tuning-runs/{variant}", "--quiet"]
             for key, value in {**FIXED, **sets}.items():
                 args += ["--set", f"{key}={value}"]
-        print(" ".join(["es", *args[1:]]), flush=True)
-        subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+        _es(args)
+    for variant in LONGER:
+        path = run_dir(variant)
+        if not _finished(path, LONGER_BUDGET):
+            _es([ES, "resume", str(path), "--timesteps", str(LONGER_BUDGET), "--quiet"])
+
+
+def _es(args: list[str]) -> None:
+    print(" ".join(["es", *args[1:]]), flush=True)
+    subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+
+
+def _mean(values: list[float]) -> str:
+    return f"{sum(values) / len(values):.1f}" if values else "—"
+
+
+def _column(rows: list[dict[str, str]], key: str) -> list[float]:
+    return [float(r[key]) for r in rows if r[key]]
 
 
 def write() -> Path:
@@ -72,31 +107,54 @@ def write() -> Path:
              "docs/make_pong_tuning.py run` trained into `docs/pong-tuning-runs/`.", "",
              f"- Machine: {os.cpu_count()} cores ({platform.machine()}); budget {BUDGET:,} agent "
              f"steps ({4 * BUDGET:,} frames) per run; tuning seed {SEED}, never reported.",
-             "- Measures: the last and the best evaluation return (2 episodes, up to 30 no-ops), "
-             "the population's mean return in the last iteration and averaged over the first "
-             "and the last 10 updates (20 episodes each: a steadier sign of a climb than two "
-             "evaluation episodes), updates done, wall time.", "",
+             "- Measures: the last and the best evaluation return (2 episodes, up to 30 no-ops, "
+             "never capped), the population's mean return in the last iteration and averaged "
+             "over the first and the last 10 updates (a steadier sign of a climb than two "
+             "evaluation episodes; over capped rollouts where the variant caps them, so "
+             "comparable only within a row), θ's norm at the start and the end, updates done, "
+             "wall time.", "",
              "| variant | changes | updates | last eval | best eval | population mean | "
-             "population mean, first / last 10 updates | wall (min) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "population mean, first / last 10 updates | θ norm | wall (min) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for variant, (what, _) in VARIANTS.items():
         path = run_dir(variant)
         if not (path / "progress.csv").is_file():
-            lines.append(f"| {variant} | {what} | — | — | — | — | — | — |")
+            lines.append(f"| {variant} | {what} | — | — | — | — | — | — | — |")
             continue
-        rows = _rows(path)
-        evals = [float(r["eval_return_mean"]) for r in rows if r["eval_return_mean"]]
-        means = [float(r["return_mean"]) for r in rows if r["return_mean"]]
+        rows = _upto(_rows(path), BUDGET)
+        evals, means = _column(rows, "eval_return_mean"), _column(rows, "return_mean")
+        norms = _column(rows, "theta_norm")
         done = "" if _finished(path) else " (unfinished)"
-        if not means:
-            lines.append(f"| {variant}{done} | {what} | {rows[-1]['iteration']} | — | — | — | — | — |")
-            continue
-        first, last = means[:10], means[-10:]
         lines.append(f"| {variant}{done} | {what} | {rows[-1]['iteration']} | "
                      f"{f'{evals[-1]:.1f}' if evals else '—'} | "
-                     f"{f'{max(evals):.1f}' if evals else '—'} | {means[-1]:.1f} | "
-                     f"{sum(first) / len(first):.1f} / {sum(last) / len(last):.1f} | "
+                     f"{f'{max(evals):.1f}' if evals else '—'} | "
+                     f"{f'{means[-1]:.1f}' if means else '—'} | "
+                     f"{_mean(means[:10])} / {_mean(means[-10:])} | "
+                     f"{norms[0]:.0f} → {norms[-1]:.0f} | "
                      f"{float(rows[-1]['time_s']) / 60:.0f} |")
+    if LONGER:
+        blocks = range(0, LONGER_BUDGET, 1_000_000)
+        lines += ["", f"## Continued to {LONGER_BUDGET:,} agent steps", "",
+                  "The same runs, continued on the same seed (`es resume --timesteps`). Per "
+                  "block of 1 M agent steps: the population's mean return over the block's "
+                  "updates, and the best evaluation in the block.", "",
+                  "| variant | updates | " + " | ".join(
+                      f"{b // 1_000_000}-{b // 1_000_000 + 1} M: mean / best eval"
+                      for b in blocks) + " | θ norm | wall (min) |",
+                  "|---|---|" + "---|" * len(blocks) + "---|---|"]
+        for variant in LONGER:
+            rows = _rows(run_dir(variant))
+            cells = []
+            for b in blocks:
+                block = [r for r in rows if b < int(r["timesteps"]) <= b + 1_000_000]
+                evals = _column(block, "eval_return_mean")
+                cells.append(f"{_mean(_column(block, 'return_mean'))} / "
+                             f"{f'{max(evals):.1f}' if evals else '—'}")
+            norms = _column(rows, "theta_norm")
+            done = "" if _finished(run_dir(variant), LONGER_BUDGET) else " (unfinished)"
+            lines.append(f"| {variant}{done} | {rows[-1]['iteration']} | " + " | ".join(cells)
+                         + f" | {norms[0]:.0f} → {norms[-1]:.0f} | "
+                         f"{float(rows[-1]['time_s']) / 60:.0f} |")
     return write_page("pong-tuning", lines)
 
 
