@@ -42,6 +42,7 @@ class Run:
     timesteps: int = 0  # the last row's
     time_s: float = 0.0  # the last row's wall-clock seconds, summed across resumes
     budget: int = 0  # budget.timesteps of the run's job.toml (0 = none)
+    frame_skip: int = 1  # emulator frames per agent step (Atari's env.frame_skip; else 1)
 
 
 @dataclass
@@ -83,7 +84,7 @@ def load_run(run_dir: Path) -> Run:
         r_k.append(float(evaluation["return_mean"]))
     return Run(run_dir, spec.name, spec.env.id, spec.seed, np.array(t_k), np.array(r_k), evaluation,
                spec.es.pair_seeds, int(last["timesteps"] or 0), float(last["time_s"] or 0.0),
-               spec.budget.timesteps)
+               spec.budget.timesteps, spec.env.frames_per_step)
 
 
 def find_runs(results_dir: Path, warnings: list[str]) -> list[Run]:
@@ -349,6 +350,51 @@ def plot_grid(curves, out_dir: Path) -> list[Path]:
     return _save_figure(fig, out_dir, "table1-grid")
 
 
+def frame_skip_sets(runs: list[Run]) -> dict[tuple[str, int], list[Run]]:
+    """The paper's Figure 2 sets: Atari runs of one game and seed that lie side by side (in
+    the same directory, as results/figure2.py trains them) at two or more frame skips. Keyed
+    by (env id, seed), each set sorted by frame skip."""
+    sets: dict[tuple[Path, str, int], list[Run]] = defaultdict(list)
+    for run in runs:
+        if paper.atari_for(run.env_id) is not None:
+            sets[run.run_dir.parent.parent, run.env_id, run.seed].append(run)
+    return {(env_id, seed): sorted(group, key=lambda r: r.frame_skip)
+            for (_, env_id, seed), group in sorted(sets.items())
+            if len({r.frame_skip for r in group}) > 1}
+
+
+def _by_update(run: Run, column: str) -> tuple[list[int], list[float]]:
+    """(iteration, value) of every progress.csv row that has `column`."""
+    with open(rundir.progress_file(run.run_dir), newline="", encoding="utf-8") as f:
+        rows = [r for r in csv.DictReader(f) if r.get(column)]
+    return [int(r["iteration"]) for r in rows], [float(r[column]) for r in rows]
+
+
+def plot_frame_skip(sets, out_dir: Path) -> list[Path]:
+    """The paper's Figure 2 per set: evaluation and population mean return against weight
+    updates, one line per frame skip."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = []
+    for (env_id, seed), runs in sets.items():
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4), dpi=110)
+        for run in runs:
+            for ax, column in zip(axes, ("eval_return_mean", "return_mean"), strict=True):
+                ax.plot(*_by_update(run, column), label=f"frame skip {run.frame_skip}")
+        for ax, what in zip(axes, ("evaluation return", "population mean return"), strict=True):
+            ax.set(xlabel="weight updates", ylabel="return", title=f"{env_id}: {what}")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.suptitle(f"The paper's Figure 2 on this machine: frame skip at equal weight updates "
+                     f"(seed {seed})")
+        game = paper.atari_for(env_id).game.lower().replace(" ", "-")
+        files += _save_figure(fig, out_dir, f"figure2-{game}-seed-{seed}")
+    return files
+
+
 VIDEO_STEPS = 300  # `es report --videos`: steps recorded of one episode per group
 
 
@@ -449,10 +495,11 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
         atomic_write(out_dir / "table1_runs.csv", csv_text(tables[2]).encode())
         files += [out_dir / "table1_layout.csv", out_dir / "table1_runs.csv"]
     figures = plot_grid(curves, out_dir) + plot_curves(curves, out_dir)
+    skip_figures = plot_frame_skip(frame_skip_sets(runs), out_dir)
     clips = render_videos(video_runs(groups, warnings), out_dir, warnings) if videos else {}
-    files += figures + [gif for gif, _ in clips.values()]
+    files += figures + skip_figures + [gif for gif, _ in clips.values()]
     files.append(_index(out_dir, results_dir, figures, command, len(sum(groups.values(), [])),
-                        clips))
+                        clips, skip_figures))
     return Report(tables, files, warnings)
 
 
@@ -472,7 +519,7 @@ def _video_cell(video: tuple[Path, str] | None) -> str:
 
 
 def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, n_runs: int,
-           videos: dict[str, tuple[Path, str]] | None = None):
+           videos: dict[str, tuple[Path, str]] | None = None, skip_figures: list[Path] = ()):
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "# es report", "",
@@ -491,6 +538,12 @@ def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, 
             lines.append(f"![{p.stem}](figures/{p.name})" + _video_cell(videos.get(p.stem)))
     lines += [_video_cell(v).lstrip() for stem, v in videos.items()  # groups without a curve
               if stem not in {p.stem for p in figures}]
+    pngs = [p for p in skip_figures if p.suffix == ".png"]
+    if pngs:
+        lines += ["", "## Figure 2: frame skip", "",
+                  "The paper's Figure 2: one game at frame skips 1-4, the same number of weight "
+                  "updates each (`python results/figure2.py run`).", "",
+                  *[f"![{p.stem}](figures/{p.name})" for p in pngs]]
     path = out_dir / "index.md"
     atomic_write(path, ("\n".join(lines) + "\n").encode())
     return path

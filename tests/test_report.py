@@ -23,9 +23,10 @@ def read_csv(path: Path) -> list[dict]:
 
 
 def fake_run(root: Path, seed: int, evals: list[tuple[int, float]], env_id="InvertedPendulum-v5",
-             name="ip", extra_rows=0) -> Path:
-    """A run directory with the given (timesteps, eval return) rows, written as `es` writes them."""
-    spec = validate({"name": name, "seed": seed, "env": {"id": env_id},
+             name="ip", extra_rows=0, env: dict | None = None) -> Path:
+    """A run directory with the given (timesteps, eval return) rows, written as `es` writes them;
+    `env`: more [env] keys."""
+    spec = validate({"name": name, "seed": seed, "env": {"id": env_id, **(env or {})},
                      "budget": {"timesteps": 1}}, "synthetic")
     run = root / name / f"seed-{seed}"
     run.mkdir(parents=True)
@@ -129,6 +130,29 @@ def test_reference_data_in_the_package_matches_the_shared_csvs():
 
 
 @pytest.mark.slow
+def test_figure2_sets_are_atari_runs_side_by_side_at_several_frame_skips(tmp_path):
+    pong = {"env_id": "ALE/Pong-v5", "extra_rows": 1}
+    for k, evals in ((2, [(500, -21.0), (900, -19.0)]), (1, [(300, -20.0)])):
+        fake_run(tmp_path / "figure2", 0, evals, name=f"pong-fs{k}", env={"frame_skip": k}, **pong)
+    fake_run(tmp_path, 0, [(100, -21.0)], name="pong", **pong)  # fs 4, but not beside them
+    fake_run(tmp_path / "other", 1, [(100, -21.0)], name="pong-fs1", env={"frame_skip": 1},
+             **pong)  # alone at one frame skip: no figure
+    warnings: list[str] = []
+    sets = report.frame_skip_sets(report.find_runs(tmp_path, warnings))
+    assert list(sets) == [("ALE/Pong-v5", 0)]
+    assert [r.frame_skip for r in sets["ALE/Pong-v5", 0]] == [1, 2]
+    fs2 = sets["ALE/Pong-v5", 0][1]
+    assert report._by_update(fs2, "eval_return_mean") == ([1, 2], [-21.0, -19.0])
+    report.build(tmp_path)
+    png = tmp_path / "report" / "figures" / "figure2-pong-seed-0.png"
+    import matplotlib.image
+
+    assert np.ptp(matplotlib.image.imread(png)) > 0
+    index = (tmp_path / "report" / "index.md").read_text()
+    assert "## Figure 2: frame skip" in index and "figures/figure2-pong-seed-0.png" in index
+    assert not (tmp_path / "report" / "figures" / "figure2-pong-seed-1.png").exists()
+
+
 def test_a_real_tiny_run_through_es_report(tmp_path):
     job = tmp_path / "ip.toml"
     job.write_text('name = "ip"\n[env]\nid = "InvertedPendulum-v5"\n[es]\npopulation = 10\n'
