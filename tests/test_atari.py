@@ -118,6 +118,33 @@ def test_cnn_policy_matches_a_slow_reference(network, vbn):
         np.testing.assert_allclose(normed.std(axis=(0, 1, 2)), 1.0, atol=1e-3)
 
 
+def test_vbn_statistics_from_cached_reference_patches_are_the_uncached_bytes():
+    """begin_episode keeps the first conv's im2col of the (fixed) reference batch across
+    episodes; each θ's statistics must be exactly those of the plain per-chunk loop."""
+    import gymnasium as gym
+
+    from escli.policies import cnn
+
+    rng = np.random.default_rng(2)
+    shape = (4, 36, 36)
+    ref = rng.random((40, *shape)).astype(np.float32)  # more than one VBN chunk
+    head = make_head(gym.spaces.Discrete(6), PolicySpec(action="categorical"))
+    policy = CNNPolicy(shape, head, "a3c", True, ref)
+    theta0 = policy.init_theta(rng)
+    for _ in range(3):  # the cache is built in the first, reused after
+        theta = theta0 + 0.1 * rng.normal(size=policy.num_params).astype(np.float32)
+        policy.bind(theta)
+        policy.begin_episode()
+        x = ref
+        for layer in policy.layers[:-1]:
+            z = np.concatenate([layer.affine(x[i : i + cnn._VBN_CHUNK])
+                                for i in range(0, len(x), cnn._VBN_CHUNK)])
+            mean, inv_std = layer.mean.copy(), layer.inv_std.copy()
+            layer.fit_stats(z)
+            assert np.array_equal(mean, layer.mean) and np.array_equal(inv_std, layer.inv_std)
+            x = layer.output(z)
+
+
 def test_vbn_makes_a_random_network_take_more_distinct_actions():
     """The paper's reason for VBN. Observed on Pong, 200 steps, a3c: 5-6 distinct actions with
     VBN, 1 without; the assertion leaves a margin."""

@@ -10,7 +10,10 @@ Virtual batch normalisation (Salimans et al. 2016; section 2.2 of the ES paper):
 batch of observations is fixed at the start of training. Before each episode the statistics of
 every normalised layer are computed on that batch under the current (perturbed) θ and then
 held fixed for the episode. This makes a random network sensitive to small input changes, so
-perturbed policies take varied actions instead of one action for every frame.
+perturbed policies take varied actions instead of one action for every frame. The batch is
+fixed, so the first convolution's patches of it are built once per policy and kept (128 Pong
+frames: 52 MB); each episode multiplies them by its θ, the same product as the plain loop, so
+the statistics are the same bytes, at half a `begin_episode`'s cost.
 
 Layout of θ, per conv or hidden dense layer: weights (fan_in, out) then, with VBN, γ (out) and
 β (out), or without VBN a bias (out); then the output layer's weights and bias. A conv weight
@@ -131,6 +134,9 @@ class CNNPolicy:
         if vbn and (reference_batch is None or reference_batch.shape[1:] != tuple(obs_shape)):
             raise ValueError("virtual batch norm needs a reference batch of observations")
         self.reference_batch = reference_batch
+        self._ref_cols: list[np.ndarray] | None = None  # the first conv's im2col of it, per chunk
+        self._conv1_out = (conv_out(obs_shape[1], *convs[0][1:]),
+                           conv_out(obs_shape[2], *convs[0][1:]))
 
     def init_theta(self, rng: np.random.Generator) -> np.ndarray:
         """Column-normalised Gaussian weights (norm 1.0; output layer 0.01), γ = 1, β = b = 0."""
@@ -156,10 +162,17 @@ class CNNPolicy:
         """Fix each normalised layer's statistics on the reference batch under the bound θ."""
         if not self.vbn:
             return
-        x = self.reference_batch
+        x, first = self.reference_batch, self.layers[0]
+        if self._ref_cols is None:  # the batch is fixed for the run: its patches are too
+            self._ref_cols = [im2col(x[i : i + _VBN_CHUNK], first.k, first.s)
+                              for i in range(0, len(x), _VBN_CHUNK)]
+        oh, ow = self._conv1_out
+        z = np.concatenate([(cols @ first.w).reshape(-1, oh, ow, first.out)
+                            for cols in self._ref_cols])  # = first.affine of each chunk
         for layer in self.layers[:-1]:
-            z = np.concatenate([layer.affine(x[i : i + _VBN_CHUNK])
-                                for i in range(0, len(x), _VBN_CHUNK)])
+            if layer is not first:
+                z = np.concatenate([layer.affine(x[i : i + _VBN_CHUNK])
+                                    for i in range(0, len(x), _VBN_CHUNK)])
             layer.fit_stats(z)
             x = layer.output(z)
 
