@@ -6,8 +6,9 @@ number of weight updates each.
 
 Each run is `es train jobs/pong.toml --set env.frame_skip=K --set name=pong-fs<K>` with a budget
 of N updates (`budget.iterations`), so all four make the same number of updates, as in the
-paper; their runs go to results/figure2/pong-fs<K>/seed-<S>/ (never given an evaluation.json, so
-Table 2 leaves them out). `es report` finds them side by side and draws the figure
+paper, and the job's training cap scaled to the same number of emulator frames; their runs
+go to results/figure2/pong-fs<K>/seed-<S>/ (never given an evaluation.json, so Table 2 leaves
+them out). `es report` finds them side by side and draws the figure
 (figures/figure2-pong-seed-<S>.png): the evaluation return and the population's mean return
 against weight updates, one line per frame skip.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -29,6 +31,16 @@ def run_dir(k: int, seed: int) -> Path:
     return OUT / f"pong-fs{k}" / f"seed-{seed}"
 
 
+def cap_at(k: int) -> list[str]:
+    """A numeric training cap of jobs/pong.toml counts agent steps at its frame skip: keep the
+    same game time (emulator frames) at frame skip `k`."""
+    job = tomllib.loads((ROOT / "jobs" / "pong.toml").read_text(encoding="utf-8"))
+    cap = job["es"].get("episode_cap", "env")
+    if not isinstance(cap, int):
+        return []
+    return ["--set", f"es.episode_cap={cap * job['env'].get('frame_skip', 4) // k}"]
+
+
 def run(updates: int, seed: int) -> None:
     for k in SKIPS:
         path = run_dir(k, seed)
@@ -37,7 +49,8 @@ def run(updates: int, seed: int) -> None:
         else:
             args = [ES, "train", "jobs/pong.toml", "--seed", str(seed), "--out", str(OUT),
                     "--quiet", "--set", f"env.frame_skip={k}", "--set", f"name=pong-fs{k}",
-                    "--set", "budget.timesteps=0", "--set", f"budget.iterations={updates}"]
+                    "--set", "budget.timesteps=0", "--set", f"budget.iterations={updates}",
+                    *cap_at(k)]
         print(" ".join(["es", *args[1:]]), flush=True)
         subprocess.run(args, cwd=ROOT, check=True)
 
