@@ -26,9 +26,10 @@ OUT = ROOT / "docs" / "pong-tuning-runs"
 ES = str(Path(sys.executable).with_name("es"))
 SEED = 100
 BUDGET = 1_000_000  # agent steps per run (4 M frames): about 15-20 minutes here
-FIXED = {"eval.every": "5", "eval.episodes": "2", "checkpoint.every": "5", "checkpoint.keep": "1"}
+FIXED = {"eval.every": "5", "eval.episodes": "2", "checkpoint.every": "5", "checkpoint.keep": "1",
+         "es.learning_rate": "0.01"}  # the baseline: jobs/pong.toml as it was (Adam 0.01) then
 VARIANTS = {  # name → (what changes, overrides of jobs/pong.toml)
-    "shipped": ("jobs/pong.toml as it is: 10 pairs, σ 0.005, Adam 0.01, cap 5,000, A3C", {}),
+    "shipped": ("jobs/pong.toml as it was: 10 pairs, σ 0.005, Adam 0.01, cap 5,000, A3C", {}),
     "population-40": ("es.population = 40", {"es.population": "40"}),
     "sigma-0.02": ("es.sigma = 0.02", {"es.sigma": "0.02"}),
     "lr-0.03": ("es.learning_rate = 0.03", {"es.learning_rate": "0.03"}),
