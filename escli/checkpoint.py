@@ -120,8 +120,21 @@ def encode(state: ESState, counters: dict[str, Any], spec_toml: str,
         "software": software(),
     }
     meta_bytes = json.dumps({**meta, "sha256": _digest(arrays, meta)}).encode()
+    return _npz({"meta": np.frombuffer(meta_bytes, dtype=np.uint8), **arrays})
+
+
+def _npz(members: dict[str, np.ndarray]) -> bytes:
+    """An .npz (what `np.savez` writes, read by `np.load`) in which every member but the
+    parameter-sized float vectors (`*_d`: noise-like, deflate saves under 10 %) is deflated: a
+    Pong checkpoint's fixed VBN batch goes from 14 MB to under 0.1 MB. A fixed timestamp keeps
+    the bytes a function of the contents."""
     buf = io.BytesIO()
-    np.savez(buf, meta=np.frombuffer(meta_bytes, dtype=np.uint8), **arrays)
+    with zipfile.ZipFile(buf, "w") as zf:
+        for name, a in members.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_STORED if name.endswith("_d") else zipfile.ZIP_DEFLATED
+            with zf.open(info, "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(a), allow_pickle=False)
     return buf.getvalue()
 
 

@@ -24,6 +24,33 @@ def test_round_trip_is_exact(tmp_path):
     assert ck.counters == {"timesteps": 5} and ck.spec_toml == "name = 'x'\n"
 
 
+def test_policy_arrays_are_deflated_and_checkpoints_of_np_savez_still_load(tmp_path):
+    """A VBN batch of frames (mostly one background value) is deflated; the θ-sized vectors are
+    stored; the bytes depend on the contents only; a file in np.savez's layout (every member
+    stored, as checkpoints were written before) loads to the same state."""
+    rng = np.random.default_rng(0)
+    frames = np.zeros((16, 4, 84, 84), np.float32)
+    frames[:, :, 30:40, 40:42] = rng.integers(0, 256, (16, 4, 10, 2)) / np.float32(255.0)
+    data = checkpoint.encode(state(), {}, "", {"reference_batch": frames})
+    assert data == checkpoint.encode(state(), {}, "", {"reference_batch": frames})
+    members = {i.filename: i for i in zipfile.ZipFile(io.BytesIO(data)).infolist()}
+    batch = members["policy_reference_batch.npy"]
+    assert batch.compress_type == zipfile.ZIP_DEFLATED and batch.compress_size < frames.nbytes / 20
+    assert members["theta_d.npy"].compress_type == zipfile.ZIP_STORED
+    path = tmp_path / "ckpt-00000003.npz"
+    path.write_bytes(data)
+    ck = checkpoint.load(path)
+    assert np.array_equal(ck.reference_batch, frames)
+    with np.load(path) as z:  # re-written as np.savez writes: all members stored
+        arrays = {k: z[k] for k in z.files}
+    old = tmp_path / "old.npz"
+    np.savez(old, **arrays)
+    assert all(i.compress_type == zipfile.ZIP_STORED for i in zipfile.ZipFile(old).infolist())
+    ck_old = checkpoint.load(old)
+    assert np.array_equal(ck_old.reference_batch, frames)
+    assert np.array_equal(ck_old.state.theta_d, ck.state.theta_d) and ck_old.counters == {}
+
+
 def test_keeps_the_last_k(tmp_path):
     store = checkpoint.CheckpointStore(tmp_path, keep=2)
     for it in range(1, 5):
