@@ -234,6 +234,7 @@ def table2(groups, warnings: list[str]) -> list[list[str]]:
         cell = f"{scores.mean():.1f}" + (f" ± {scores.std():.1f}" if len(scores) > 1 else "")
         rows.append([ref.game, name, str(len(evaluated)), cell, f"{episodes}",
                      _fmt_steps(float(np.mean(frames))),
+                     f"{np.mean(frames) / paper.PAPER_ATARI_FRAMES:.1%}",
                      *[_paper_cell(v) for v in (ref.dqn, ref.a3c_ff_1day, ref.hyperneat,
                                                 ref.es_ff_1hour, ref.a2c_ff)]])
     return rows
@@ -253,7 +254,7 @@ PAIR_SEEDS_NOTE = ("'pair seeds': es.pair_seeds of the row's runs. The paper's c
                    "two members of a pair independently ('independent'); with 'shared' (common "
                    "random numbers) the ratio is not like-for-like with the paper's.")
 T2_COLUMNS = ["game", "job", "seeds", "our score", "eval episodes", "our training frames",
-              "DQN", "A3C FF 1 day", "HyperNEAT", "ES FF 1 hour (paper)", "A2C FF"]
+              "of the paper's frames", "DQN", "A3C FF 1 day", "HyperNEAT", "ES FF 1 hour (paper)", "A2C FF"]
 
 
 def markdown(table: Table) -> str:

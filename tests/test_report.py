@@ -94,14 +94,15 @@ def test_a_run_without_evaluation_rows_is_skipped_with_a_warning(tmp_path):
 def test_table2_reads_evaluation_json_and_the_papers_scores(tmp_path):
     run = fake_run(tmp_path, 0, [(1000, -20.0)], env_id="ALE/Pong-v5", name="pong")
     (run / "evaluation.json").write_text(json.dumps(
-        {"return_mean": -15.5, "episodes": 10, "training_frames": 4000}))
+        {"return_mean": -15.5, "episodes": 10, "training_frames": 120_000_000}))
     fake_run(tmp_path, 0, [(1000, 1.0)], env_id="ALE/Skiing-v5", name="skiing")  # no evaluation
     out = report.build(tmp_path)
     rows = read_csv(tmp_path / "report" / "table2.csv")
     assert len(rows) == 1
     pong = rows[0]
     assert pong["game"] == "Pong" and pong["our score"] == "-15.5"
-    assert pong["our training frames"] == "4,000" and pong["ES FF 1 hour (paper)"] == "21.0"
+    assert pong["our training frames"] == "120,000,000" and pong["ES FF 1 hour (paper)"] == "21.0"
+    assert pong["of the paper's frames"] == "12.0%"
     assert pong["HyperNEAT"] == "17.4" and pong["DQN"] == "16.2"
     assert "1,000,000,000 frames" in (tmp_path / "report" / "table2.md").read_text()
     assert any("skiing" in w and "es evaluate" in w for w in out.warnings)
