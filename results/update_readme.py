@@ -4,7 +4,8 @@
 
 Replaces the text between `<!-- results:start -->` and `<!-- results:end -->` in README.md:
 Table 1 (the paper's ratios beside ours, every row), how many seeds each row has, the time
-per run, and the figure. Nothing in it is typed by hand: it is what the report says.
+per run, and the figure; then Table 2's rows and the Figure 2 reproduction, once the report
+has them. Nothing in it is typed by hand: it is what the report says.
 """
 
 from __future__ import annotations
@@ -62,7 +63,29 @@ def block() -> str:
         *lines,
         "",
         "![Table 1 learning curves](results/report/figures/table1-grid.png)",
+        *atari(),
     ])
+
+
+T2 = ["game", "job", "seeds", "our score", "eval episodes", "our training frames",
+      "of the paper's frames", "ES FF 1 hour (paper)", "A3C FF 1 day", "DQN"]
+
+
+def atari() -> list[str]:
+    """Table 2's rows (a selection of its columns) and the Figure 2 images, where there are any."""
+    lines = []
+    rows = _rows("table2.csv")
+    if rows:
+        lines += ["", "Table 2, Atari, from [results/report/table2.md](results/report/table2.md): "
+                  "our score (`es evaluate`, 10 episodes, up to 30 no-ops) beside the paper's.", "",
+                  "| " + " | ".join(T2) + " |", "|" + "---|" * len(T2),
+                  *["| " + " | ".join(r[c] for c in T2) + " |" for r in rows]]
+    figures = sorted((REPORT / "figures").glob("figure2-*.png"))
+    if figures:
+        lines += ["", "The paper's Figure 2 (frame skip 1-4 at equal weight updates; "
+                  "`python results/figure2.py run`, drawn by `es report`):", "",
+                  *[f"![{f.stem}](results/report/figures/{f.name})" for f in figures]]
+    return lines
 
 
 def main() -> None:
