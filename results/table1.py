@@ -1,14 +1,15 @@
 """Train, continue and evaluate the Table 1 runs: every job and seed, whatever is left.
 
     python results/table1.py run [--out DIR]      # train / resume / evaluate what is missing
-    python results/table1.py status [--out DIR]   # how far each run is
+    python results/table1.py status [--out DIR]   # how far each run is (Table 2's too)
     python results/table1.py verify [--out DIR]   # re-evaluate each run: its evaluation.json?
 
 Seeds 0-5 were fixed before any run; the order is the cheap environments first (all six
 seeds), then Hopper and Walker2d seeds 0-2, then their seeds 3-5 as time allows. Each run is
 `es train jobs/<job>.toml --seed N`, continued with `es resume` (exact) when a session ended
 it, and evaluated with `es evaluate --checkpoint RUN_DIR --episodes 10` (evaluation.json)
-once its budget is spent. Safe to interrupt and run again.
+once its budget is spent (again if it trained on since). Safe to interrupt and run again.
+`advance` does one run; results/table2.py uses it for the Pong run.
 """
 
 from __future__ import annotations
@@ -26,41 +27,63 @@ ORDER = [(job, seed) for job in ("inverted_pendulum", "swimmer", "half_cheetah",
                                  "inverted_double_pendulum") for seed in range(6)]
 ORDER += [(job, seed) for seeds in (range(3), range(3, 6)) for seed in seeds
           for job in ("hopper", "walker2d")]
+TABLE2 = ("pong", 0)  # results/table2.py's run (its own budget), shown by `status` too
 
 
 def progress(run: Path) -> tuple[int, int]:
     """(timesteps done, budget) of a run directory."""
     budget = tomllib.loads((run / "job.toml").read_text(encoding="utf-8"))["budget"]["timesteps"]
+    return int(_last_row(run).get("timesteps") or 0), budget
+
+
+def _last_row(run: Path) -> dict[str, str]:
     with open(run / "progress.csv", newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
-    return (int(rows[-1]["timesteps"]) if rows else 0), budget
+    return rows[-1] if rows else {}
+
+
+def _evaluated(run: Path) -> bool:
+    """evaluation.json exists and scores the run's last iteration (not an earlier θ)."""
+    import json
+
+    path = run / "evaluation.json"
+    return path.is_file() and (json.loads(path.read_text(encoding="utf-8"))["iteration"]
+                               == int(_last_row(run)["iteration"]))
 
 
 def run_all(out: Path) -> None:
     for job, seed in ORDER:
-        name = tomllib.loads((ROOT / "jobs" / f"{job}.toml").read_text(encoding="utf-8"))["name"]
-        run = out / name / f"seed-{seed}"
-        log = run.parent / f"seed-{seed}.log"
-        if not (run / "job.toml").is_file():
-            args = [ES, "train", f"jobs/{job}.toml", "--seed", str(seed), "--out", str(out),
-                    "--quiet"]
-        elif progress(run)[0] < progress(run)[1]:
-            args = [ES, "resume", str(run), "--quiet"]
-        else:
-            args = None
-        if args is not None:
-            print(" ".join(["es", *args[1:]]), flush=True)
-            run.parent.mkdir(parents=True, exist_ok=True)
-            with open(log, "a", encoding="utf-8") as f:
-                subprocess.run(args, cwd=ROOT, check=True, stdout=f, stderr=subprocess.STDOUT)
-        if not (run / "evaluation.json").is_file():
-            args = [ES, "evaluate", "--checkpoint", str(run), "--episodes", "10"]
-            print(" ".join(["es", *args[1:]]), flush=True)
-            subprocess.run(args, cwd=ROOT, check=True)
+        advance(job, seed, out)
+
+
+def advance(job: str, seed: int, out: Path, timesteps: int | None = None) -> Path:
+    """Train `jobs/<job>.toml` with `seed` into `out` (`timesteps`: a budget other than the
+    job's), or resume it, until its budget is spent; then `es evaluate` it once."""
+    name = tomllib.loads((ROOT / "jobs" / f"{job}.toml").read_text(encoding="utf-8"))["name"]
+    run = out / name / f"seed-{seed}"
+    log = run.parent / f"seed-{seed}.log"
+    budget = [] if timesteps is None else ["--timesteps", str(timesteps)]
+    if not (run / "job.toml").is_file():
+        args = [ES, "train", f"jobs/{job}.toml", "--seed", str(seed), "--out", str(out),
+                "--quiet", *budget]
+    elif progress(run)[0] < progress(run)[1] or timesteps not in (None, progress(run)[1]):
+        args = [ES, "resume", str(run), "--quiet", *budget]  # to the budget, or a new one
+    else:
+        args = None
+    if args is not None:
+        print(" ".join(["es", *args[1:]]), flush=True)
+        run.parent.mkdir(parents=True, exist_ok=True)
+        with open(log, "a", encoding="utf-8") as f:
+            subprocess.run(args, cwd=ROOT, check=True, stdout=f, stderr=subprocess.STDOUT)
+    if not _evaluated(run):
+        args = [ES, "evaluate", "--checkpoint", str(run), "--episodes", "10"]
+        print(" ".join(["es", *args[1:]]), flush=True)
+        subprocess.run(args, cwd=ROOT, check=True)
+    return run
 
 
 def status(out: Path) -> None:
-    for job, seed in ORDER:
+    for job, seed in [*ORDER, TABLE2]:
         name = tomllib.loads((ROOT / "jobs" / f"{job}.toml").read_text(encoding="utf-8"))["name"]
         run = out / name / f"seed-{seed}"
         if not (run / "progress.csv").is_file():
