@@ -43,10 +43,6 @@ VARIANTS = {  # name → (what changes, overrides of jobs/pong.toml)
                        {"es.population": "40", "es.episode_cap": "250"}),
     "lr-0.003": ("es.learning_rate = 0.003", {"es.learning_rate": "0.003"}),
 }
-# The second stage: variants chosen by hand from the first (docs/pong-tuning-conclusions.md),
-# continued on the same seed to LONGER_BUDGET agent steps.
-LONGER: tuple[str, ...] = ()
-LONGER_BUDGET = 5_000_000
 
 
 def run_dir(variant: str) -> Path:
@@ -58,16 +54,8 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def _finished(path: Path, budget: int = BUDGET) -> bool:
-    return (path / "progress.csv").is_file() and int(_rows(path)[-1]["timesteps"]) >= budget
-
-
-def _upto(rows: list[dict[str, str]], budget: int) -> list[dict[str, str]]:
-    """The rows of a run's first `budget` agent steps (up to the update that crossed it)."""
-    for i, row in enumerate(rows):
-        if int(row["timesteps"]) >= budget:
-            return rows[:i + 1]
-    return rows
+def _finished(path: Path) -> bool:
+    return (path / "progress.csv").is_file() and int(_rows(path)[-1]["timesteps"]) >= BUDGET
 
 
 def run_all() -> None:
@@ -82,16 +70,8 @@ def run_all() -> None:
                     str(BUDGET), "--out", f"docs/pong-tuning-runs/{variant}", "--quiet"]
             for key, value in {**FIXED, **sets}.items():
                 args += ["--set", f"{key}={value}"]
-        _es(args)
-    for variant in LONGER:
-        path = run_dir(variant)
-        if not _finished(path, LONGER_BUDGET):
-            _es([ES, "resume", str(path), "--timesteps", str(LONGER_BUDGET), "--quiet"])
-
-
-def _es(args: list[str]) -> None:
-    print(" ".join(["es", *args[1:]]), flush=True)
-    subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+        print(" ".join(["es", *args[1:]]), flush=True)
+        subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
 
 
 def _mean(values: list[float]) -> str:
@@ -122,7 +102,7 @@ def write() -> Path:
         if not (path / "progress.csv").is_file():
             lines.append(f"| {variant} | {what} | — | — | — | — | — | — | — |")
             continue
-        rows = _upto(_rows(path), BUDGET)
+        rows = _rows(path)
         evals, means = _column(rows, "eval_return_mean"), _column(rows, "return_mean")
         norms = _column(rows, "theta_norm")
         done = "" if _finished(path) else " (unfinished)"
@@ -133,29 +113,6 @@ def write() -> Path:
                      f"{_mean(means[:10])} / {_mean(means[-10:])} | "
                      f"{norms[0]:.0f} → {norms[-1]:.0f} | "
                      f"{float(rows[-1]['time_s']) / 60:.0f} |")
-    if LONGER:
-        blocks = range(0, LONGER_BUDGET, 1_000_000)
-        lines += ["", f"## Continued to {LONGER_BUDGET:,} agent steps", "",
-                  "The same runs, continued on the same seed (`es resume --timesteps`). Per "
-                  "block of 1 M agent steps: the population's mean return over the block's "
-                  "updates, and the best evaluation in the block.", "",
-                  "| variant | updates | " + " | ".join(
-                      f"{b // 1_000_000}-{b // 1_000_000 + 1} M: mean / best eval"
-                      for b in blocks) + " | θ norm | wall (min) |",
-                  "|---|---|" + "---|" * len(blocks) + "---|---|"]
-        for variant in LONGER:
-            rows = _rows(run_dir(variant))
-            cells = []
-            for b in blocks:
-                block = [r for r in rows if b < int(r["timesteps"]) <= b + 1_000_000]
-                evals = _column(block, "eval_return_mean")
-                cells.append(f"{_mean(_column(block, 'return_mean'))} / "
-                             f"{f'{max(evals):.1f}' if evals else '—'}")
-            norms = _column(rows, "theta_norm")
-            done = "" if _finished(run_dir(variant), LONGER_BUDGET) else " (unfinished)"
-            lines.append(f"| {variant}{done} | {rows[-1]['iteration']} | " + " | ".join(cells)
-                         + f" | {norms[0]:.0f} → {norms[-1]:.0f} | "
-                         f"{float(rows[-1]['time_s']) / 60:.0f} |")
     return write_page("pong-tuning", lines)
 
 

@@ -66,10 +66,10 @@ def advance(job: str, seed: int, out: Path, timesteps: int | None = None) -> Pat
     if not (run / "job.toml").is_file():
         args = [ES, "train", f"jobs/{job}.toml", "--seed", str(seed), "--out", str(out),
                 "--quiet", *budget]
-    elif progress(run)[0] < progress(run)[1] or timesteps not in (None, progress(run)[1]):
-        args = [ES, "resume", str(run), "--quiet", *budget]  # to the budget, or a new one
     else:
-        args = None
+        done, job_budget = progress(run)
+        more = done < job_budget or timesteps not in (None, job_budget)  # or a new budget
+        args = [ES, "resume", str(run), "--quiet", *budget] if more else None
     if args is not None:
         print(" ".join(["es", *args[1:]]), flush=True)
         run.parent.mkdir(parents=True, exist_ok=True)

@@ -79,12 +79,14 @@ class _Layer:
         self.b = theta_d[pos : pos + self.out]
         return pos + self.out
 
-    def affine(self, x: np.ndarray) -> np.ndarray:
-        """Pre-activation: (N, C, H, W) → (N, OH, OW, out) for a conv, (N, …) → (N, out) dense."""
+    def affine(self, x: np.ndarray, cols: np.ndarray | None = None) -> np.ndarray:
+        """Pre-activation: (N, C, H, W) → (N, OH, OW, out) for a conv, (N, …) → (N, out) dense;
+        `cols`: a conv's `im2col(x)` where the caller already has it."""
         if self.k:
             n = x.shape[0]
             oh, ow = conv_out(x.shape[2], self.k, self.s), conv_out(x.shape[3], self.k, self.s)
-            return (im2col(x, self.k, self.s) @ self.w).reshape(n, oh, ow, self.out)
+            cols = im2col(x, self.k, self.s) if cols is None else cols
+            return (cols @ self.w).reshape(n, oh, ow, self.out)
         return x.reshape(x.shape[0], -1) @ self.w
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -135,8 +137,6 @@ class CNNPolicy:
             raise ValueError("virtual batch norm needs a reference batch of observations")
         self.reference_batch = reference_batch
         self._ref_cols: list[np.ndarray] | None = None  # the first conv's im2col of it, per chunk
-        self._conv1_out = (conv_out(obs_shape[1], *convs[0][1:]),
-                           conv_out(obs_shape[2], *convs[0][1:]))
 
     def init_theta(self, rng: np.random.Generator) -> np.ndarray:
         """Column-normalised Gaussian weights (norm 1.0; output layer 0.01), γ = 1, β = b = 0."""
@@ -162,19 +162,16 @@ class CNNPolicy:
         """Fix each normalised layer's statistics on the reference batch under the bound θ."""
         if not self.vbn:
             return
-        x, first = self.reference_batch, self.layers[0]
+        x, starts = self.reference_batch, range(0, len(self.reference_batch), _VBN_CHUNK)
+        first = self.layers[0]
         if self._ref_cols is None:  # the batch is fixed for the run: its patches are too
-            self._ref_cols = [im2col(x[i : i + _VBN_CHUNK], first.k, first.s)
-                              for i in range(0, len(x), _VBN_CHUNK)]
-        oh, ow = self._conv1_out
-        z = np.concatenate([(cols @ first.w).reshape(-1, oh, ow, first.out)
-                            for cols in self._ref_cols])  # = first.affine of each chunk
+            self._ref_cols = [im2col(x[i : i + _VBN_CHUNK], first.k, first.s) for i in starts]
+        cols = self._ref_cols
         for layer in self.layers[:-1]:
-            if layer is not first:
-                z = np.concatenate([layer.affine(x[i : i + _VBN_CHUNK])
-                                    for i in range(0, len(x), _VBN_CHUNK)])
+            z = np.concatenate([layer.affine(x[i : i + _VBN_CHUNK], c)
+                                for i, c in zip(starts, cols, strict=True)])
             layer.fit_stats(z)
-            x = layer.output(z)
+            x, cols = layer.output(z), [None] * len(starts)  # later layers: patches of x
 
     def logits(self, x_nchw: np.ndarray) -> np.ndarray:
         """(N, n_out) outputs for a batch of stacked frames (N, C, H, W)."""
