@@ -31,6 +31,11 @@ KWARGS = frozenset({"forward_reward_weight", "ctrl_cost_weight", "healthy_reward
                     "exclude_current_positions_from_observation"})
 
 
+# gymnasium's control cost is `np.sum(np.square(action))`; `np.add.reduce` is the reduction
+# `np.sum` calls, the same bits, without its Python wrapper (about 1 µs a step)
+_sum = np.add.reduce
+
+
 def _versions_tested() -> bool:
     return all(importlib.metadata.version(p) in ok for p, ok in TESTED.items())
 
@@ -123,7 +128,7 @@ class Hopper(_Locomotion):
         x_velocity = (self.qpos[0] - x_before) / self._dt
         healthy = self._is_healthy()
         rewards = self._fw * x_velocity + healthy * self._hr
-        reward = rewards - self._cw * np.sum(np.square(action))
+        reward = rewards - self._cw * _sum(np.square(action))
         return self._observe(), reward, (not healthy) and self._terminate, False, self._info
 
 
@@ -142,7 +147,7 @@ class HalfCheetah(_Locomotion):
         x_before = self.qpos[0]
         self._simulate(action)
         x_velocity = (self.qpos[0] - x_before) / self._dt
-        reward = self._fw * x_velocity - self._cw * np.sum(np.square(action))
+        reward = self._fw * x_velocity - self._cw * _sum(np.square(action))
         return self._observe(), reward, False, False, self._info
 
 
@@ -153,7 +158,7 @@ class Swimmer(_Locomotion):
         xy_before = self.qpos[0:2].copy()
         self._simulate(action)
         x_velocity, _ = (self.qpos[0:2] - xy_before) / self._dt
-        reward = self._fw * x_velocity - self._cw * np.sum(np.square(action))
+        reward = self._fw * x_velocity - self._cw * _sum(np.square(action))
         return self._observe(), reward, False, False, self._info
 
 
