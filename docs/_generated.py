@@ -1,12 +1,25 @@
-"""What docs/make_ablations.py and docs/make_pong_tuning.py share: writing a generated page with
-its hand-written reading appended, and their `run|write` command line."""
+"""What docs/make_ablations.py and docs/make_pong_tuning.py share: reading their runs' progress,
+writing a generated page with its hand-written reading appended, and their `run|write` command
+line."""
 
 from __future__ import annotations
 
+import csv
 import sys
 from pathlib import Path
 
 DOCS = Path(__file__).resolve().parent
+
+
+def rows(run: Path) -> list[dict[str, str]]:
+    """The run's progress.csv, one dict per iteration."""
+    with open(run / "progress.csv", newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def finished(run: Path, budget: int) -> bool:
+    """Whether the run has trained for `budget` timesteps."""
+    return (run / "progress.csv").is_file() and int(rows(run)[-1]["timesteps"]) >= budget
 
 
 def write_page(name: str, lines: list[str]) -> Path:

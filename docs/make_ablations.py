@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from _generated import main, write_page
+from _generated import finished, main, rows, write_page
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "ablation-runs"
@@ -69,15 +69,6 @@ def run_dir(variant: str, job: str, seed: int) -> Path:
     return OUT / variant / job / f"seed-{seed}"
 
 
-def _rows(path: Path) -> list[dict[str, str]]:
-    with open(path / "progress.csv", newline="", encoding="utf-8") as f:
-        return list(csv.DictReader(f))
-
-
-def _finished(path: Path) -> bool:
-    return (path / "progress.csv").is_file() and int(_rows(path)[-1]["timesteps"]) >= BUDGET
-
-
 def run_all() -> None:
     for seed in SEEDS:  # interleaved, so a slower stretch of the machine hits every variant
         for job in ENVS:
@@ -85,7 +76,7 @@ def run_all() -> None:
                 if job not in VARIANTS[variant][2]:
                     continue
                 path = run_dir(variant, job, seed)
-                if _finished(path):
+                if finished(path, BUDGET):
                     continue
                 if (path / "job.toml").is_file():
                     args = [ES, "resume", str(path), "--quiet"]
@@ -106,15 +97,15 @@ def trpo_score(env_id: str, pct: int) -> float:
 def measures(path: Path, env_id: str) -> dict[str, float | None]:
     """Eval return at the fixed budgets (the last evaluation at or before each), the first
     evaluated timestep at or above TRPO's 50 % score, and the wall time."""
-    rows = _rows(path)
-    ev = [(int(r["timesteps"]), float(r["eval_return_mean"])) for r in rows if r["eval_return_mean"]]
+    progress = rows(path)
+    ev = [(int(r["timesteps"]), float(r["eval_return_mean"])) for r in progress if r["eval_return_mean"]]
     out: dict[str, float | None] = {}
     for b in FIXED_BUDGETS:
         before = [ret for t, ret in ev if t <= b]
         out[f"eval@{b}"] = before[-1] if before else None
     level = trpo_score(env_id, 50)
     out["t50"] = next((t for t, ret in ev if ret >= level), None)
-    out["wall_s"] = float(rows[-1]["time_s"])
+    out["wall_s"] = float(progress[-1]["time_s"])
     return out
 
 
@@ -174,7 +165,7 @@ def write() -> Path:
             if job not in VARIANTS[variant][2]:
                 continue
             ms = [measures(run_dir(variant, job, s), env_id) for s in SEEDS
-                  if _finished(run_dir(variant, job, s))]
+                  if finished(run_dir(variant, job, s), BUDGET)]
             if not ms:
                 lines.append(f"| {variant} | 0 | — | — | — | — | — |")
                 continue
@@ -187,7 +178,7 @@ def write() -> Path:
     for variant in VARIANTS:
         for job, env_id in ENVS.items():
             for s in SEEDS:
-                if not _finished(run_dir(variant, job, s)):
+                if not finished(run_dir(variant, job, s), BUDGET):
                     continue
                 m = measures(run_dir(variant, job, s), env_id)
                 cells = ["—" if m[f"eval@{b}"] is None else f"{m[f'eval@{b}']:,.0f}"

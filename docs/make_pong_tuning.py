@@ -12,14 +12,13 @@ docs/pong-tuning-runs/<variant>/pong/seed-100/ (job.toml and progress.csv are co
 
 from __future__ import annotations
 
-import csv
 import os
 import platform
 import subprocess
 import sys
 from pathlib import Path
 
-from _generated import main, write_page
+from _generated import finished, main, rows, write_page
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "pong-tuning-runs"
@@ -49,19 +48,10 @@ def run_dir(variant: str) -> Path:
     return OUT / variant / "pong" / f"seed-{SEED}"
 
 
-def _rows(path: Path) -> list[dict[str, str]]:
-    with open(path / "progress.csv", newline="", encoding="utf-8") as f:
-        return list(csv.DictReader(f))
-
-
-def _finished(path: Path) -> bool:
-    return (path / "progress.csv").is_file() and int(_rows(path)[-1]["timesteps"]) >= BUDGET
-
-
 def run_all() -> None:
     for variant, (_, sets) in VARIANTS.items():
         path = run_dir(variant)
-        if _finished(path):
+        if finished(path, BUDGET):
             continue
         if (path / "job.toml").is_file():
             args = [ES, "resume", str(path), "--quiet"]
@@ -102,17 +92,17 @@ def write() -> Path:
         if not (path / "progress.csv").is_file():
             lines.append(f"| {variant} | {what} | — | — | — | — | — | — | — |")
             continue
-        rows = _rows(path)
-        evals, means = _column(rows, "eval_return_mean"), _column(rows, "return_mean")
-        norms = _column(rows, "theta_norm")
-        done = "" if _finished(path) else " (unfinished)"
-        lines.append(f"| {variant}{done} | {what} | {rows[-1]['iteration']} | "
+        progress = rows(path)
+        evals, means = _column(progress, "eval_return_mean"), _column(progress, "return_mean")
+        norms = _column(progress, "theta_norm")
+        done = "" if finished(path, BUDGET) else " (unfinished)"
+        lines.append(f"| {variant}{done} | {what} | {progress[-1]['iteration']} | "
                      f"{f'{evals[-1]:.1f}' if evals else '—'} | "
                      f"{f'{max(evals):.1f}' if evals else '—'} | "
                      f"{f'{means[-1]:.1f}' if means else '—'} | "
                      f"{_mean(means[:10])} / {_mean(means[-10:])} | "
                      f"{norms[0]:.0f} → {norms[-1]:.0f} | "
-                     f"{float(rows[-1]['time_s']) / 60:.0f} |")
+                     f"{float(progress[-1]['time_s']) / 60:.0f} |")
     return write_page("pong-tuning", lines)
 
 
