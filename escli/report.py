@@ -354,7 +354,8 @@ def plot_grid(curves, out_dir: Path) -> list[Path]:
 def frame_skip_sets(runs: list[Run]) -> dict[tuple[str, int], list[Run]]:
     """The paper's Figure 2 sets: Atari runs of one game and seed that lie side by side (in
     the same directory, as results/figure2.py trains them) at two or more frame skips. Keyed
-    by (env id, seed), each set sorted by frame skip."""
+    by (env id, seed), each set sorted by frame skip. Their runs are Figure 2's only: the
+    tables and the videos leave them out."""
     sets: dict[tuple[Path, str, int], list[Run]] = defaultdict(list)
     for run in runs:
         if paper.atari_for(run.env_id) is not None:
@@ -462,8 +463,10 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
         warnings += [f"{r.run_dir}: left out, {r.timesteps:,} of {r.budget:,} timesteps so far"
                      for r in unfinished]
         runs = [r for r in runs if r not in unfinished]
-    groups = _groups(runs)
-    if not groups:
+    skip_sets = frame_skip_sets(runs)
+    in_sets = [r for group in skip_sets.values() for r in group]  # Figure 2's, not Table 2's
+    groups = _groups([r for r in runs if r not in in_sets])
+    if not groups and not skip_sets:
         raise UsageError(f"{results_dir}: no runs found (a run is a directory with job.toml and "
                          "progress.csv)")
     curves = curves_of(groups, warnings)
@@ -496,10 +499,10 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
         atomic_write(out_dir / "table1_runs.csv", csv_text(tables[2]).encode())
         files += [out_dir / "table1_layout.csv", out_dir / "table1_runs.csv"]
     figures = plot_grid(curves, out_dir) + plot_curves(curves, out_dir)
-    skip_figures = plot_frame_skip(frame_skip_sets(runs), out_dir)
+    skip_figures = plot_frame_skip(skip_sets, out_dir)
     clips = render_videos(video_runs(groups, warnings), out_dir, warnings) if videos else {}
     files += figures + skip_figures + [gif for gif, _ in clips.values()]
-    files.append(_index(out_dir, results_dir, figures, command, len(sum(groups.values(), [])),
+    files.append(_index(out_dir, results_dir, figures, command, len(runs),
                         clips, skip_figures))
     return Report(tables, files, warnings)
 

@@ -7,8 +7,8 @@ number of weight updates each.
 Each run is `es train jobs/pong.toml --set env.frame_skip=K --set name=pong-fs<K>` with a budget
 of N updates (`budget.iterations`), so all four make the same number of updates, as in the
 paper, and the job's training cap scaled to the same number of emulator frames; their runs
-go to results/figure2/pong-fs<K>/seed-<S>/ (never given an evaluation.json, so Table 2 leaves
-them out). `es report` finds them side by side and draws the figure
+go to results/figure2/pong-fs<K>/seed-<S>/. `es report` finds them side by side, leaves them
+out of Table 2 (they are not evaluated with the paper's protocol) and draws the figure
 (figures/figure2-pong-seed-<S>.png): the evaluation return and the population's mean return
 against weight updates, one line per frame skip.
 """

@@ -144,7 +144,10 @@ def test_figure2_sets_are_atari_runs_side_by_side_at_several_frame_skips(tmp_pat
     assert [r.frame_skip for r in sets["ALE/Pong-v5", 0]] == [1, 2]
     fs2 = sets["ALE/Pong-v5", 0][1]
     assert report._by_update(fs2, "eval_return_mean") == ([1, 2], [-21.0, -19.0])
-    report.build(tmp_path)
+    built = report.build(tmp_path)
+    # Figure 2's runs are not Table 2 candidates: no row of theirs, no "evaluate it" warning
+    no_eval = [w for w in built.warnings if "left out of Table 2" in w]
+    assert no_eval and all(str(tmp_path / "figure2") not in w for w in no_eval)
     png = tmp_path / "report" / "figures" / "figure2-pong-seed-0.png"
     import matplotlib.image
 
