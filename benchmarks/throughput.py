@@ -17,8 +17,10 @@ The raw ceiling is the same loop without gymnasium: per step the same MLP, `data
 `mujoco.mj_step(model, data, nstep=frame_skip)` and the observation built into a preallocated
 buffer (`escli.mujoco_direct`'s `_observe`), episodes ended by the environment's health check
 and its 1,000-step limit, reset by gymnasium's own `reset`. Nothing cheaper gives the same
-episodes, so es/raw is the share of the physics' rate that es keeps. Each es run sits between
-ceiling and raw runs (C R E C R E … C R).
+episodes, so es/raw is the share of the physics' rate that es keeps, and es/ceiling can reach
+at most raw/ceiling (the raw column over the ceiling column, with the policy's cost in both):
+1.15 needs es/raw of at least 1.15 / (raw/ceiling). Each es run sits between ceiling and raw
+runs (C R E C R E … C R).
 
     python benchmarks/throughput.py [--seconds 10] [--rounds 3] [--envs Hopper-v5 ...] [--smoke]
 """
