@@ -464,8 +464,8 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
                      for r in unfinished]
         runs = [r for r in runs if r not in unfinished]
     skip_sets = frame_skip_sets(runs)
-    in_sets = [r for group in skip_sets.values() for r in group]  # Figure 2's, not Table 2's
-    groups = _groups([r for r in runs if r not in in_sets])
+    in_sets = {r.run_dir for group in skip_sets.values() for r in group}  # Figure 2's only
+    groups = _groups([r for r in runs if r.run_dir not in in_sets])
     if not groups and not skip_sets:
         raise UsageError(f"{results_dir}: no runs found (a run is a directory with job.toml and "
                          "progress.csv)")
