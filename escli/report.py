@@ -186,11 +186,12 @@ def worse_levels(layout: list[list[str]]) -> list[str]:
     return out
 
 
-def runs_table(groups) -> list[list[str]]:
-    """One row per Table 1 run: what it cost and what it reached."""
+def runs_table(groups, in_table) -> list[list[str]]:
+    """One row per run of the groups whose env id `in_table` accepts (`paper.levels_for`:
+    Table 1's, `paper.atari_for`: Table 2's): what it cost and what it reached."""
     rows = []
     for (_, env_id), runs in groups.items():
-        if not paper.levels_for(env_id):
+        if not in_table(env_id):
             continue
         for r in sorted(runs, key=lambda r: r.seed):
             final = r.evaluation["return_mean"] if r.evaluation else None
@@ -250,6 +251,9 @@ T1_LAYOUT = ["environment (job)", "paper 25%", "paper 50%", "paper 75%", "paper 
              "ours 25%", "ours 50%", "ours 75%", "ours 100%", "pair seeds"]
 RUN_COLUMNS = ["job", "env", "seed", "timesteps", "budget", "wall-clock (min)",
                "final evaluation (es evaluate)", "best training evaluation", "machine"]
+RUNS_NOTE = ("'final evaluation': evaluation.json, written by `es evaluate --checkpoint RUN_DIR` "
+             "(the newest checkpoint's θ); 'best training evaluation': the highest "
+             "eval_return_mean in progress.csv. Wall-clock time is summed across resumes.")
 PAIR_SEEDS_NOTE = ("'pair seeds': es.pair_seeds of the row's runs. The paper's code reset the "
                    "two members of a pair independently ('independent'); with 'shared' (common "
                    "random numbers) the ratio is not like-for-like with the paper's.")
@@ -290,7 +294,9 @@ def plot_curves(curves, out_dir: Path) -> list[Path]:
 
 
 def _save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
-    """`figures/<stem>.png` and `.svg`, then close the figure."""
+    """`figures/<stem>.png` and `.svg`, then close the figure. The same runs give the same
+    bytes: the SVG gets no date and ids salted with its name instead of random ones."""
+    import matplotlib
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
@@ -298,7 +304,8 @@ def _save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
     for ext in ("png", "svg"):
         path = out_dir / "figures" / f"{stem}.{ext}"
         path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path)
+        with matplotlib.rc_context({"svg.hashsalt": stem}):
+            fig.savefig(path, metadata={"Date": None} if ext == "svg" else None)
         files.append(path)
     plt.close(fig)
     return files
@@ -479,14 +486,14 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
               T1_COLUMNS, detail, [paper.PAPER_TIMESTEPS_NOTE, PAIR_SEEDS_NOTE]),
         Table("Table 1: ratio of ES timesteps to TRPO timesteps", T1_LAYOUT, layout,
               [paper.PAPER_TIMESTEPS_NOTE, PAIR_SEEDS_NOTE, *worse_note]),
-        Table("Table 1 runs: cost and results of each run", RUN_COLUMNS, runs_table(groups),
-              ["'final evaluation': evaluation.json, written by `es evaluate --checkpoint "
-               "RUN_DIR` (the newest checkpoint's θ); 'best training evaluation': the highest "
-               "eval_return_mean in progress.csv. Wall-clock time is summed across resumes."]),
+        Table("Table 1 runs: cost and results of each run", RUN_COLUMNS,
+              runs_table(groups, paper.levels_for), [RUNS_NOTE]),
         Table("Table 2: Atari final scores", T2_COLUMNS, table2(groups, warnings),
               [f"The paper's ES trained on {paper.PAPER_ATARI_FRAMES:,} frames per game (about "
                "1 hour on 720 CPUs); 'our training frames' is what each run here used. DQN and "
                "A3C were scored from human starts, ES and A2C with up to 30 random no-ops."]),
+        Table("Table 2 runs: cost and results of each run", RUN_COLUMNS,
+              runs_table(groups, paper.atari_for), [RUNS_NOTE + " Atari timesteps are agent steps."]),
     ]
     out_dir.mkdir(parents=True, exist_ok=True)
     files = []
@@ -498,6 +505,8 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
         atomic_write(out_dir / "table1_layout.csv", csv_text(tables[1]).encode())
         atomic_write(out_dir / "table1_runs.csv", csv_text(tables[2]).encode())
         files += [out_dir / "table1_layout.csv", out_dir / "table1_runs.csv"]
+    atomic_write(out_dir / "table2_runs.csv", csv_text(tables[4]).encode())
+    files.append(out_dir / "table2_runs.csv")
     figures = plot_grid(curves, out_dir) + plot_curves(curves, out_dir)
     skip_figures = plot_frame_skip(skip_sets, out_dir)
     clips = render_videos(video_runs(groups, warnings), out_dir, warnings) if videos else {}
@@ -533,7 +542,8 @@ def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, 
         "at 25/50/75/100 % of its progress, against the paper's Table 3, and what each run "
         "cost ([runs CSV](table1_runs.csv)).",
         "- [Table 2](table2.md) ([CSV](table2.csv)): Atari final scores against the paper's "
-        "Table 2 (from each run's `evaluation.json`, written by `es evaluate`).", "",
+        "Table 2 (from each run's `evaluation.json`, written by `es evaluate`), and what each "
+        "run cost ([runs CSV](table2_runs.csv)).", "",
         "## Learning curves", "",
     ]
     videos = videos or {}

@@ -106,6 +106,11 @@ def test_table2_reads_evaluation_json_and_the_papers_scores(tmp_path):
     assert pong["HyperNEAT"] == "17.4" and pong["DQN"] == "16.2"
     assert "1,000,000,000 frames" in (tmp_path / "report" / "table2.md").read_text()
     assert any("skiing" in w and "es evaluate" in w for w in out.warnings)
+    # what each Atari run cost and reached, evaluated or not; no MuJoCo run among them
+    runs = read_csv(tmp_path / "report" / "table2_runs.csv")
+    assert [(r["job"], r["final evaluation (es evaluate)"], r["best training evaluation"])
+            for r in runs] == [("pong", "-15.5 (10 episodes)", "-20.0"), ("skiing", "—", "1.0")]
+    assert "table2_runs.csv" in (tmp_path / "report" / "index.md").read_text()
 
 
 def test_reference_data_in_the_package_matches_the_shared_csvs():
@@ -247,3 +252,13 @@ def test_complete_leaves_out_runs_that_have_not_used_their_budget(tmp_path):
     out = report.build(tmp_path, complete=True)
     assert any("seed-1: left out, 50,000 of 200,000" in w for w in out.warnings)
     assert {r["seeds"] for r in read_csv(tmp_path / "report" / "table1.csv")} == {"1"}
+
+
+def test_the_same_runs_give_the_same_figure_bytes(tmp_path):
+    for seed in (0, 1):
+        fake_run(tmp_path / "runs", seed, [(100_000, 200.0), (200_000, 900.0 + seed)])
+    figures = []
+    for out in ("a", "b"):
+        report.build(tmp_path / "runs", tmp_path / out)
+        figures.append({p.name: p.read_bytes() for p in (tmp_path / out / "figures").iterdir()})
+    assert any(name.endswith(".svg") for name in figures[0]) and figures[0] == figures[1]
