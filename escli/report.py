@@ -43,6 +43,9 @@ class Run:
     time_s: float = 0.0  # the last row's wall-clock seconds, summed across resumes
     budget: int = 0  # budget.timesteps of the run's job.toml (0 = none)
     frame_skip: int = 1  # emulator frames per agent step (Atari's env.frame_skip; else 1)
+    # every update's population mean return (progress.csv return_mean) and its timesteps
+    population_t_u: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    population_u: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass
@@ -76,6 +79,7 @@ def load_run(run_dir: Path) -> Run:
     last = rows[-1] if rows else {"timesteps": "0", "time_s": "0"}
     t_k = [float(r["timesteps"]) for r in evals]
     r_k = [float(r["eval_return_mean"]) for r in evals]
+    population = [r for r in rows if r.get("return_mean")]
     final_t = float((evaluation or {}).get("training_timesteps", 0))
     if evaluation is not None and (not t_k or final_t > t_k[-1]):
         # `es evaluate` of the final θ closes the curve where training ended (when the last
@@ -84,7 +88,9 @@ def load_run(run_dir: Path) -> Run:
         r_k.append(float(evaluation["return_mean"]))
     return Run(run_dir, spec.name, spec.env.id, spec.seed, np.array(t_k), np.array(r_k), evaluation,
                spec.es.pair_seeds, int(last["timesteps"] or 0), float(last["time_s"] or 0.0),
-               spec.budget.timesteps, spec.env.frames_per_step)
+               spec.budget.timesteps, spec.env.frames_per_step,
+               np.array([float(r["timesteps"]) for r in population]),
+               np.array([float(r["return_mean"]) for r in population]))
 
 
 def find_runs(results_dir: Path, warnings: list[str]) -> list[Run]:
@@ -277,7 +283,10 @@ def csv_text(table: Table) -> str:
 
 
 def plot_curves(curves, out_dir: Path) -> list[Path]:
-    """One figure per environment: seeds thin, mean bold, TRPO levels marked."""
+    """One figure per environment: seeds thin, mean bold, TRPO levels marked. An Atari
+    figure also shows each seed's population mean return per update (dotted): its
+    evaluations are few episodes each and noisy, the population's mean is over every
+    training episode of the update."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -287,6 +296,11 @@ def plot_curves(curves, out_dir: Path) -> list[Path]:
     for (name, env_id), (runs, t_g, mean_g) in curves.items():
         fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
         _draw_group(ax, runs, t_g, mean_g, env_id, seeds=True)  # the seeds drawn once, there
+        if paper.atari_for(env_id) is not None:
+            for r in runs:
+                ax.plot(r.population_t_u, r.population_u, ls=":", lw=1.0,
+                        label=f"seed {r.seed}: population mean return")
+            ax.set_ylabel("return")
         ax.set_title(f"{env_id}: job '{name}'")
         ax.legend(fontsize=7, loc="lower right")
         files += _save_figure(fig, out_dir, f"{name}-{env_id.replace('/', '_')}")

@@ -80,6 +80,8 @@ def atari() -> list[str]:
                   "our score (`es evaluate`, 10 episodes, up to 30 no-ops) beside the paper's.", "",
                   "| " + " | ".join(T2) + " |", "|" + "---|" * len(T2),
                   *["| " + " | ".join(r[c] for c in T2) + " |" for r in rows]]
+        curves = [f for r in rows for f in sorted((REPORT / "figures").glob(f"{r['job']}-ALE_*.png"))]
+        lines += ["", *[f"![{f.stem}](results/report/figures/{f.name})" for f in curves]]
     figures = sorted((REPORT / "figures").glob("figure2-*.png"))
     if figures:
         lines += ["", "The paper's Figure 2 (frame skip 1-4 at equal weight updates; "

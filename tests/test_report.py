@@ -136,6 +136,19 @@ def test_reference_data_in_the_package_matches_the_shared_csvs():
 
 
 @pytest.mark.slow
+def test_a_run_keeps_every_updates_population_mean_for_the_atari_curves(tmp_path):
+    run = fake_run(tmp_path, 0, [(1000, -20.0)], env_id="ALE/Pong-v5", name="pong")
+    log = ProgressLog(run / "progress.csv")
+    log.append({"iteration": 2, "timesteps": 2500, "return_mean": -19.5})
+    log.append({"iteration": 3, "timesteps": 4000, "return_mean": -18.0, "eval_return_mean": -17.0})
+    loaded = report.load_run(run)
+    assert loaded.population_t_u.tolist() == [2500.0, 4000.0]  # rows without one are skipped
+    assert loaded.population_u.tolist() == [-19.5, -18.0]
+    assert loaded.eval_k.tolist() == [-20.0, -17.0]
+    report.build(tmp_path)
+    assert (tmp_path / "report" / "figures" / "pong-ALE_Pong-v5.png").is_file()
+
+
 def test_figure2_sets_are_atari_runs_side_by_side_at_several_frame_skips(tmp_path):
     pong = {"env_id": "ALE/Pong-v5", "extra_rows": 1}
     for k, evals in ((2, [(500, -21.0), (900, -19.0)]), (1, [(300, -20.0)])):
