@@ -72,14 +72,11 @@ def load_run(run_dir: Path) -> Run:
     spec = from_toml(job.read_text(encoding="utf-8"), job)
     with open(rundir.progress_file(run_dir), newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
-    evals = [r for r in rows if r.get("eval_return_mean")]
     evaluation = None
     if rundir.evaluation_file(run_dir).is_file():
         evaluation = json.loads(rundir.evaluation_file(run_dir).read_text(encoding="utf-8"))
     last = rows[-1] if rows else {"timesteps": "0", "time_s": "0"}
-    t_k = [float(r["timesteps"]) for r in evals]
-    r_k = [float(r["eval_return_mean"]) for r in evals]
-    population = [r for r in rows if r.get("return_mean")]
+    t_k, r_k = _series(rows, "eval_return_mean")
     final_t = float((evaluation or {}).get("training_timesteps", 0))
     if evaluation is not None and (not t_k or final_t > t_k[-1]):
         # `es evaluate` of the final θ closes the curve where training ended (when the last
@@ -89,8 +86,13 @@ def load_run(run_dir: Path) -> Run:
     return Run(run_dir, spec.name, spec.env.id, spec.seed, np.array(t_k), np.array(r_k), evaluation,
                spec.es.pair_seeds, int(last["timesteps"] or 0), float(last["time_s"] or 0.0),
                spec.budget.timesteps, spec.env.frames_per_step,
-               np.array([float(r["timesteps"]) for r in population]),
-               np.array([float(r["return_mean"]) for r in population]))
+               *map(np.array, _series(rows, "return_mean")))
+
+
+def _series(rows: list[dict[str, str]], column: str) -> tuple[list[float], list[float]]:
+    """(timesteps, value) of every progress.csv row that has `column`."""
+    rows = [r for r in rows if r.get(column)]
+    return [float(r["timesteps"]) for r in rows], [float(r[column]) for r in rows]
 
 
 def find_runs(results_dir: Path, warnings: list[str]) -> list[Run]:
@@ -282,6 +284,11 @@ def csv_text(table: Table) -> str:
     return out.getvalue()
 
 
+def curve_stem(name: str, env_id: str) -> str:
+    """The file stem of a group's curve and GIF: `<job>-<env id>`, '/' made '_'."""
+    return f"{name}-{env_id.replace('/', '_')}"
+
+
 def plot_curves(curves, out_dir: Path) -> list[Path]:
     """One figure per environment: seeds thin, mean bold, TRPO levels marked. An Atari
     figure also shows each seed's population mean return per update (dotted): its
@@ -303,7 +310,7 @@ def plot_curves(curves, out_dir: Path) -> list[Path]:
             ax.set_ylabel("return")
         ax.set_title(f"{env_id}: job '{name}'")
         ax.legend(fontsize=7, loc="lower right")
-        files += _save_figure(fig, out_dir, f"{name}-{env_id.replace('/', '_')}")
+        files += _save_figure(fig, out_dir, curve_stem(name, env_id))
     return files
 
 
@@ -452,7 +459,7 @@ def render_videos(chosen, out_dir: Path, warnings: list[str]) -> dict[str, tuple
         video.check_rendering(from_toml(job.read_text(encoding="utf-8"), job).env)
     videos = {}
     for (name, env_id), (run, best) in chosen.items():
-        stem = f"{name}-{env_id.replace('/', '_')}"
+        stem = curve_stem(name, env_id)
         path = out_dir / "figures" / f"{stem}.gif"
         path.parent.mkdir(parents=True, exist_ok=True)
         try:

@@ -15,6 +15,8 @@ import re
 from collections import defaultdict
 from pathlib import Path
 
+from escli.report import curve_stem
+
 ROOT = Path(__file__).resolve().parent.parent
 REPORT = ROOT / "results" / "report"
 ORDER = ["HalfCheetah", "Hopper", "InvertedDoublePendulum", "InvertedPendulum", "Swimmer",
@@ -80,8 +82,9 @@ def atari() -> list[str]:
                   "our score (`es evaluate`, 10 episodes, up to 30 no-ops) beside the paper's.", "",
                   "| " + " | ".join(T2) + " |", "|" + "---|" * len(T2),
                   *["| " + " | ".join(r[c] for c in T2) + " |" for r in rows]]
-        curves = [f for r in rows for f in sorted((REPORT / "figures").glob(f"{r['job']}-ALE_*.png"))]
-        lines += ["", *[f"![{f.stem}](results/report/figures/{f.name})" for f in curves]]
+        stems = dict.fromkeys(curve_stem(r["job"], r["env"]) for r in _rows("table2_runs.csv"))
+        lines += ["", *[f"![{s}](results/report/figures/{s}.png)" for s in stems
+                        if (REPORT / "figures" / f"{s}.png").is_file()]]
     figures = sorted((REPORT / "figures").glob("figure2-*.png"))
     if figures:
         lines += ["", "The paper's Figure 2 (frame skip 1-4 at equal weight updates; "
