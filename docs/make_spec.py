@@ -172,6 +172,24 @@ Virtual batch normalisation (`vbn = true`, section 2.2 of the paper) works as fo
 The gradient estimate is ĝ = Σᵢ (F(θ+σεᵢ) − F(θ−σεᵢ)) εᵢ / (2n), where F is the shaped fitness
 and n is the number of pairs. There is no 1/σ factor, as in the paper's reference code. A pair
 with a non-finite return is dropped from the estimate and counted in `dropped_pairs`.
+
+`reward_shift` (ARS, Mania et al. 2018; EvoTorch's `decrease_rewards_by`) ranks each training
+rollout by R − shift × T, its return less the shift for every one of its T steps. Centred ranks
+ignore a constant added to every return, but a constant per step is not one per episode: it
+moves long episodes down against short ones. The environments with a per-step bonus for staying
+alive (gymnasium v5 defaults, `healthy_reward` in `env.kwargs` changes them):
+
+| environment | bonus per step | notes |
+|---|---|---|
+| `Hopper-v5`, `Walker2d-v5`, `Ant-v5` | 1 | paid while healthy; standing still for 1,000 steps earns 1,000 |
+| `Humanoid-v5` | 5 | ARS subtracts 5 |
+| `InvertedDoublePendulum-v5` | 10 | the bonus is most of the reward |
+| `InvertedPendulum-v5` | 1 | the whole reward is the bonus: a shift of 1 makes every return 0 |
+| `HalfCheetah-v5`, `Swimmer-v5`, `Reacher-v5`, `Pusher-v5`, Atari | none | |
+
+The shift touches only the ranking. Evaluations, `es evaluate`, `progress.csv` (the
+population's `return_*` columns included), the report and everything printed use the
+environment's own reward, so a shifted run's numbers read like an unshifted one's.
 """,
     "budget": """\
 At least one limit must be set. The limits are checked before each iteration, so a run can

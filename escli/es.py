@@ -175,6 +175,21 @@ def centered_ranks(x: np.ndarray) -> np.ndarray:
     return ranks.reshape(x.shape)
 
 
+def training_returns(returns_n2: np.ndarray, lengths_n2: np.ndarray, shift: float) -> np.ndarray:
+    """The returns an update ranks: each rollout's return less `shift` per step it lasted
+    (`es.reward_shift`), i.e. Σ_t (r_t − shift), computed as R − shift·T (the same up to float
+    rounding). `shift = 0` returns `returns_n2` itself, so the paper's path is untouched.
+
+    Why: a constant per step is not a constant per episode. Standing still for 1,000 steps earns
+    Hopper's alive bonus 1,000 times; less 1 per step, standing earns nothing and a policy that
+    moves forward and falls early can rank above it. The logged and evaluated returns stay the
+    environment's own.
+    """
+    if shift == 0:
+        return returns_n2
+    return returns_n2 - shift * lengths_n2
+
+
 def raw_fitness(returns_n2: np.ndarray) -> np.ndarray:
     """`fitness_shaping = "none"`: the returns themselves, as float32."""
     return returns_n2.astype(np.float32)
@@ -262,7 +277,8 @@ def _tell(state: ESState, asked: Ask, told: Tell, strategy: Strategy) -> tuple[E
     cap = _next_cap(told.lengths_n2, es, asked.max_steps)
     if not keep_n.any():
         return _replace(state, obstat, cap, state.theta_d, state.opt), UpdateInfo(0.0, 0.0, dropped)
-    fitness_n2 = strategy.shape(told.returns_n2[keep_n])
+    fitness_n2 = strategy.shape(training_returns(told.returns_n2, told.lengths_n2,
+                                                 es.reward_shift)[keep_n])
     weights_n = fitness_n2[:, 0] - fitness_n2[:, 1]
     g_d = estimate_gradient(weights_n, asked.noise_idx_n[keep_n], noise, state.theta_d.size)
     g_d /= fitness_n2.size

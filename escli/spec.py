@@ -112,6 +112,11 @@ class ESSpec(_Table):
     fitness_shaping: Literal["centered_ranks", "none"] = Field(
         "centered_ranks", description="rank all 2n returns jointly, scaled to [−0.5, 0.5], or use "
         "raw returns")
+    reward_shift: float = Field(0.0, allow_inf_nan=False, description="subtracted from every "
+                                "reward of a training rollout before the returns are ranked "
+                                "(ARS's removal of the survival bonus: 1 for Hopper, Walker2d and "
+                                "Ant, 5 for Humanoid); 0 = the paper. Evaluations and every logged "
+                                "or printed return use the environment's own reward")
     obs_norm_prob: float = Field(0.01, ge=0.0, le=1.0, description="probability that one "
                                  "training rollout adds its observations to the normalisation "
                                  "statistics; each rollout (both members of a pair) is drawn on its "

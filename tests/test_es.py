@@ -195,3 +195,31 @@ def test_estimate_gradient_across_column_blocks_and_row_batches():
                for w, i in zip(w_n, idx_n, strict=True))
     assert got.dtype == np.float32 and got.shape == (dim,)
     np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4)
+
+
+def test_training_returns_hand_computed():
+    returns_n2 = np.array([[1000.0, 300.0], [50.0, 2.0]])
+    lengths_n2 = np.array([[1000, 100], [20, 1]])
+    np.testing.assert_array_equal(es.training_returns(returns_n2, lengths_n2, 1.0),
+                                  [[0.0, 200.0], [30.0, 1.0]])
+    assert es.training_returns(returns_n2, lengths_n2, 0.0) is returns_n2  # the paper: untouched
+
+
+def test_reward_shift_changes_the_ranking_and_so_the_step():
+    """Pair 0: +ε stands 1,000 steps for 1,000 (all alive bonus), −ε hops 300 steps for 900.
+    Unshifted, +ε ranks first and θ moves along +ε; shifted by 1, standing is worth 0 against
+    600, −ε ranks first and θ moves along −ε. Pair 1 is the same in both (ranks in between)."""
+    noise = NoiseTable.local(seed=0, size=1000)
+    state = es.ESState.initial(np.zeros(4, np.float32), 3)
+    asked = es.Ask(0, np.array([10, 500]), np.zeros((2, 2), int), np.zeros((2, 2), bool), None)
+    told = es.Tell(np.array([[1000.0, 900.0], [400.0, 400.0]]), np.array([[1000, 300], [200, 200]]),
+                   np.zeros(3), np.zeros(3), 0.0)
+    strategy = {shift: es.Strategy.of(ESSpec(population=2, l2_coeff=0.0, noise_table_size=1000,
+                                             reward_shift=shift), 0, noise) for shift in (0.0, 1.0)}
+    assert es.centered_ranks(es.training_returns(told.returns_n2, told.lengths_n2, 1.0))[0].tolist() \
+        == [-0.5, 0.5]
+    plain, _ = strategy[0.0].tell(state, asked, told)
+    shifted, _ = strategy[1.0].tell(state, asked, told)
+    eps = np.sign(noise.get(10, 4))
+    np.testing.assert_allclose(plain.theta_d, 0.01 * eps, rtol=1e-3)
+    np.testing.assert_allclose(shifted.theta_d, -0.01 * eps, rtol=1e-3)

@@ -44,6 +44,27 @@ def test_same_theta_with_one_or_two_workers_and_serial(tmp_path, reporter):
     assert_same_run(runs[0], runs[2])
 
 
+def test_reward_shift_logs_the_environments_returns_and_keeps_theta_across_workers(
+        tmp_path, reporter):
+    """es.reward_shift = 1 on Hopper: the same θ with 1 and 2 workers; row 1's population
+    returns (θ₀'s pairs, the same rollouts as unshifted) and θ₀'s evaluation are the unshifted
+    run's, so nothing logged is shifted; θ after the first update is not (the ranking moved)."""
+    runs = {}
+    for name, shift, workers in [("plain", 0.0, 1), ("w1", 1.0, 1), ("w2", 1.0, 2)]:
+        spec = small_spec(es={"reward_shift": shift}, workers={"count": workers},
+                          budget={"iterations": 2}, eval={"every": 1, "episodes": 2})
+        start_run(spec, tmp_path / name, reporter)
+        runs[name] = final(run_dir_for(spec, tmp_path / name))
+    assert_same_run(runs["w1"], runs["w2"])
+    (plain_ck, plain), (shifted_ck, shifted) = runs["plain"], runs["w1"]
+    assert shifted[0] == plain[0]  # θ₀'s evaluation
+    for key in ("return_mean", "return_max", "return_min", "episode_len_mean"):
+        assert shifted[1][key] == plain[1][key], key
+    assert float(shifted[1]["return_mean"]) > 0.5 * float(shifted[1]["episode_len_mean"])
+    assert shifted[1]["theta_norm"] != plain[1]["theta_norm"]
+    assert plain_ck.state.theta_d.tobytes() != shifted_ck.state.theta_d.tobytes()
+
+
 def test_exact_resume(tmp_path, reporter):
     spec = small_spec(budget={"iterations": 6}, checkpoint={"every": 4, "keep": 2})
     start_run(spec, tmp_path / "once", reporter)
