@@ -55,6 +55,21 @@ VARIANTS = {  # name → (what changes, the overrides on top of BASE, the jobs i
 }
 FIXED_BUDGETS = (500_000, 1_000_000, 2_000_000)
 
+# The alive-bonus trap (issue 23): the shipped Hopper and Walker2d jobs as they are, against the
+# same jobs with es.reward_shift = 1 (ARS's removal of the survival bonus), longer than the
+# one-choice ablation above because the trap shows late (a policy that stands for 1,000 steps).
+SHIFT_SEEDS = (100, 101, 102)
+SHIFT_BUDGET = 10_000_000
+SHIFT_JOBS = {"hopper": "Hopper-v5", "walker2d": "Walker2d-v5"}
+SHIFTS = {"shift-0": "0", "shift-1": "1"}  # run directory → es.reward_shift
+SHIFT_LEVELS = (75, 100)  # TRPO's score at these % of its training (table3.csv)
+
+
+def shift_command(variant: str, job: str, seed: int) -> list[str]:
+    return [ES, "train", f"jobs/{job}.toml", "--seed", str(seed), "--timesteps",
+            str(SHIFT_BUDGET), "--out", f"docs/ablation-runs/{variant}", "--workers", "2",
+            "--quiet", "--set", f"es.reward_shift={SHIFTS[variant]}", "--set", "checkpoint.keep=1"]
+
 
 def command(variant: str, job: str, seed: int) -> list[str]:
     sets = {**BASE, **VARIANTS[variant][1]}
@@ -70,6 +85,7 @@ def run_dir(variant: str, job: str, seed: int) -> Path:
 
 
 def run_all() -> None:
+    run_shift()
     for seed in SEEDS:  # interleaved, so a slower stretch of the machine hits every variant
         for job in ENVS:
             for variant in VARIANTS:
@@ -84,6 +100,24 @@ def run_all() -> None:
                     args = command(variant, job, seed)
                 print(" ".join(args[1:]), flush=True)
                 subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+
+
+def run_shift() -> None:
+    """Train (or resume) each reward-shift run, then score its final θ with `es evaluate`
+    (10 episodes, evaluation.json): seed by seed, so a stopped queue leaves matched pairs."""
+    for seed in SHIFT_SEEDS:
+        for job in SHIFT_JOBS:
+            for variant in SHIFTS:
+                path = run_dir(variant, job, seed)
+                if not finished(path, SHIFT_BUDGET):
+                    args = ([ES, "resume", str(path), "--quiet"] if (path / "job.toml").is_file()
+                            else shift_command(variant, job, seed))
+                    print(" ".join(args[1:]), flush=True)
+                    subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+                if not (path / "evaluation.json").is_file():
+                    args = [ES, "evaluate", "--checkpoint", str(path), "--episodes", "10"]
+                    print(" ".join(args[1:]), flush=True)
+                    subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
 
 
 def trpo_score(env_id: str, pct: int) -> float:
