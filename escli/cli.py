@@ -119,6 +119,12 @@ def resume(
         help="Continue on another backend: local, serial or ray (θ is the same on each).")] = None,
     address: Annotated[str | None, typer.Option(
         help="Ray only: cluster to join; default: start a local instance.")] = None,
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", help="Override a spec key, e.g. --set workers.task_timeout=60 (repeatable). "
+        "Keys that shape θ need --accept-changes.")] = None,
+    accept_changes: Annotated[bool, typer.Option(
+        "--accept-changes", help="Continue although job.toml or --set changes keys that shape θ "
+        "(the change is recorded in history.jsonl and the report marks the run).")] = False,
     quiet: Annotated[bool, typer.Option(
         "--quiet", help="One plain line per iteration instead of the live display.")] = False,
 ) -> None:
@@ -127,7 +133,8 @@ def resume(
 
     with _reporter(quiet) as reporter:
         resume_run(run_dir, reporter, timesteps=timesteps, iterations=iterations, workers=workers,
-                   overrides=_backend_overrides(backend, address))
+                   overrides=[*(set_ or []), *_backend_overrides(backend, address)],
+                   accept_changes=accept_changes)
 
 
 @app.command()
@@ -140,9 +147,10 @@ def evaluate(
     json_: Annotated[bool, typer.Option(
         "--json", help="Print one JSON object instead of a summary line.")] = False,
     save: Annotated[bool, typer.Option(
-        "--save", help="Also write evaluation.json into the checkpoint's run directory "
-        "(always done when CHECKPOINT is a run directory, unless --video is given); `es report` "
-        "reads it.")] = False,
+        "--save", help="Write (or replace) evaluation.json, the run's record that `es report` "
+        "reads, in the checkpoint's run directory. Without it the record is written only when "
+        "the run has none, or replaced by an evaluation of the record's own protocol (the same "
+        "--episodes and --seed).")] = False,
     video: Annotated[Path | None, typer.Option(
         help="Also render the episodes into this .mp4 or .gif file (same episodes, same "
         "returns).")] = None,
@@ -165,16 +173,10 @@ def evaluate(
                          warn=lambda m: _err.print(Text(f"warning: {m}", style="yellow")))
     if recorder is not None:
         _err.print(Text(f"wrote {recorder.summary()}"), soft_wrap=True)
-    from escli.rundir import run_dir_of
-
     # a video is made for watching: it leaves the run's evaluation.json alone unless --save
-    write = save or (checkpoint.is_dir() and video is None)
-    run_dir = run_dir_of(result.checkpoint) if write else None
-    if run_dir is not None:
-        ev.save(result, run_dir)
-    elif save:
-        _err.print(Text(f"warning: --save: {checkpoint} is not inside a run directory; "
-                        "nothing saved", style="yellow"), soft_wrap=True)
+    said = ev.record(result, checkpoint, save=save, candidate=checkpoint.is_dir() and video is None)
+    if said:
+        _err.print(Text(said, style="yellow" if said.startswith("warning") else ""), soft_wrap=True)
     d = result.as_dict()
     if json_:
         typer.echo(json.dumps(d))

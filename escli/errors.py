@@ -27,6 +27,10 @@ class CheckpointError(EsError):
     """A checkpoint is missing, corrupt or does not match its spec (exit status 1)."""
 
 
+class DiskError(EsError):
+    """A run's or a report's file could not be written (exit status 1); the old one is whole."""
+
+
 class WorkerError(EsError):
     """Rollout workers failed in a way the run cannot recover from (exit status 1)."""
 

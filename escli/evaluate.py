@@ -14,6 +14,7 @@ from escli import rundir
 from escli.checkpoint import Checkpoint, CheckpointStore, load
 from escli.envs import make_rollout_env
 from escli.errors import CheckpointError, UsageError
+from escli.interrupts import write_errors
 from escli.policies import make_policy
 from escli.rollouts import rollout
 from escli.spec import from_toml
@@ -36,7 +37,9 @@ class Evaluation:
     def as_dict(self, relative_to: Path | None = None) -> dict:
         """The JSON record; `checkpoint` relative to `relative_to` (a run directory) if given,
         so a shipped evaluation.json holds no path of the machine it was made on."""
-        r = np.asarray(self.returns)
+        r = np.asarray(self.returns, float)
+        finite = r[np.isfinite(r)]  # a non-finite episode is counted, not averaged in
+        stat = (lambda f: float(f(finite))) if finite.size else (lambda f: float("nan"))
         where = Path(self.checkpoint)
         if relative_to is not None:
             where = where.resolve().relative_to(Path(relative_to).resolve())
@@ -45,17 +48,17 @@ class Evaluation:
             "iteration": self.iteration,
             "env_id": self.env_id,
             "episodes": len(self.returns),
-            "return_mean": float(r.mean()),
-            "return_std": float(r.std()),
-            "return_min": float(r.min()),
-            "return_max": float(r.max()),
+            "return_mean": stat(np.mean),
+            "return_std": stat(np.std),
+            "return_min": stat(np.min),
+            "return_max": stat(np.max),
             "returns": self.returns,
             "lengths": self.lengths,
             "frames": [n * self.frames_per_step for n in self.lengths],
             "training_timesteps": self.training_timesteps,
             "training_frames": self.training_timesteps * self.frames_per_step,
             "seed": self.seed,
-        }
+        } | ({"non_finite_episodes": int(r.size - finite.size)} if finite.size < r.size else {})
 
 
 def find_checkpoint(path: Path, warn=lambda msg: None) -> Checkpoint:
@@ -103,9 +106,47 @@ def evaluate(path: Path, episodes: int, seed: int = 0, warn=lambda msg: None,
                       int(ckpt.counters.get("timesteps", 0)), seed)
 
 
-def save(evaluation: Evaluation, run_dir: Path) -> Path:
-    """Write `RUN_DIR/evaluation.json` (read by `es report`), atomically."""
+def save_to(evaluation: Evaluation, run_dir: Path) -> Path:
+    """Write `RUN_DIR/evaluation.json` (read by `es report`), atomically; an `OSError` is one
+    line (`DiskError`) and the old record stays whole."""
     path = rundir.evaluation_file(run_dir)
-    record = evaluation.as_dict(relative_to=run_dir)
-    rundir.atomic_write(path, (json.dumps(record, indent=2) + "\n").encode())
+    data = (json.dumps(evaluation.as_dict(relative_to=run_dir), indent=2) + "\n").encode()
+    with write_errors(run_dir, rundir.EVALUATION_FILE, "the previous record, if any, is intact"):
+        rundir.atomic_write(path, data)
     return path
+
+
+def record(evaluation: Evaluation, checkpoint_arg: Path, save: bool, candidate: bool) -> str:
+    """Decide whether `evaluation` becomes its run's `evaluation.json`, write it if so, and say
+    what was done (one line, or "" when there was nothing to decide).
+
+    `save` (`--save`): always written. Otherwise only a `candidate` (a run directory given as
+    `--checkpoint`, no video) is written, and only if the run has no record yet or its record
+    has this evaluation's protocol (episodes and seed): a look with other seeds or episodes
+    never rewrites the record that Tables 1 and 2 are built from.
+    """
+    run_dir = rundir.run_dir_of(evaluation.checkpoint)
+    if run_dir is None:
+        return (f"warning: --save: {checkpoint_arg} is not inside a run directory; nothing saved"
+                if save else "")
+    if not (save or candidate):
+        return ""
+    path = rundir.evaluation_file(run_dir)
+    old = _protocol_of(path)
+    new = (len(evaluation.returns), evaluation.seed)
+    if save or old is None or old == new:
+        save_to(evaluation, run_dir)
+        what = ("wrote" if old is None else "replaced") + f" {path}"
+        why = " (--save)" if save and old not in (None, new) else ""
+        return f"{what}{why}"
+    return (f"left {path} as it is: it records {old[0]} episodes with --seed {old[1]}, this "
+            f"look {new[0]} with --seed {new[1]}; --save replaces it")
+
+
+def _protocol_of(path: Path) -> tuple[int, int] | None:
+    """(episodes, seed) of an existing record; None if there is none (or it is unreadable)."""
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+        return int(d["episodes"]), int(d["seed"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None

@@ -1,5 +1,6 @@
 """What keeps a run's files whole when it is stopped: SIGINT/SIGTERM turned into an exception
-that waits for critical sections, and disk errors turned into a one-line `CheckpointError`."""
+that waits for critical sections, and disk errors turned into one line (`CheckpointError` for a
+checkpoint, `DiskError` for any other file of a run or a report)."""
 
 from __future__ import annotations
 
@@ -8,16 +9,28 @@ import os
 import signal
 from pathlib import Path
 
-from escli.errors import CheckpointError
+from escli.errors import CheckpointError, DiskError
 
 
 @contextlib.contextmanager
 def disk_errors(directory: Path):
+    """An `OSError` while a checkpoint is written as one line (`CheckpointError`, exit 1)."""
     try:
         yield
     except OSError as e:
         raise CheckpointError(f"{directory}: cannot write a checkpoint ({e.strerror or e}); the "
                               "previous checkpoints are intact and `es resume` uses them") from None
+
+
+@contextlib.contextmanager
+def write_errors(path: Path, what: str, then: str):
+    """An `OSError` while `what` is written under `path` as one line (`DiskError`, exit 1)
+    saying `then`: what was kept. The writers (`rundir.atomic_write`, `ProgressLog.append`)
+    leave the old file whole, so nothing is half-written."""
+    try:
+        yield
+    except OSError as e:
+        raise DiskError(f"{path}: cannot write {what} ({e.strerror or e}); {then}") from None
 
 
 class Signalled(BaseException):

@@ -23,7 +23,9 @@ import numpy as np
 
 from escli import paper, rundir
 from escli.errors import SpecError, UsageError
+from escli.interrupts import write_errors
 from escli.rundir import atomic_write
+from escli.runlog import accepted_changes
 from escli.spec import from_toml
 
 
@@ -46,6 +48,8 @@ class Run:
     # every update's population mean return (progress.csv return_mean) and its timesteps
     population_t_u: np.ndarray = field(default_factory=lambda: np.zeros(0))
     population_u: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # (iteration, key) of each θ-shaping change a resume accepted (runlog.accepted_changes)
+    changed: list[tuple[int, str]] = field(default_factory=list)
 
 
 @dataclass
@@ -86,7 +90,7 @@ def load_run(run_dir: Path) -> Run:
     return Run(run_dir, spec.name, spec.env.id, spec.seed, np.array(t_k), np.array(r_k), evaluation,
                spec.es.pair_seeds, int(last["timesteps"] or 0), float(last["time_s"] or 0.0),
                spec.budget.timesteps, spec.env.frames_per_step,
-               *map(np.array, _series(rows, "return_mean")))
+               *map(np.array, _series(rows, "return_mean")), accepted_changes(run_dir))
 
 
 def _series(rows: list[dict[str, str]], column: str) -> tuple[list[float], list[float]]:
@@ -205,7 +209,9 @@ def runs_table(groups, in_table) -> list[list[str]]:
             final = r.evaluation["return_mean"] if r.evaluation else None
             episodes = r.evaluation["episodes"] if r.evaluation else None
             best = float(r.eval_k.max()) if r.eval_k.size else None
-            rows.append([r.name, env_id, str(r.seed), _fmt_steps(r.timesteps),
+            seed = str(r.seed) + (" (changed at resume: " + ", ".join(
+                f"{key} at iteration {i}" for i, key in r.changed) + ")" if r.changed else "")
+            rows.append([r.name, env_id, seed, _fmt_steps(r.timesteps),
                          _fmt_steps(r.budget) if r.budget else "—", f"{r.time_s / 60:,.1f}",
                          "—" if final is None else f"{final:.1f} ({episodes} episodes)",
                          "—" if best is None else f"{best:.1f}", _cores(r.run_dir)])
@@ -261,7 +267,9 @@ RUN_COLUMNS = ["job", "env", "seed", "timesteps", "budget", "wall-clock (min)",
                "final evaluation (es evaluate)", "best training evaluation", "machine"]
 RUNS_NOTE = ("'final evaluation': evaluation.json, written by `es evaluate --checkpoint RUN_DIR` "
              "(the newest checkpoint's θ); 'best training evaluation': the highest "
-             "eval_return_mean in progress.csv. Wall-clock time is summed across resumes.")
+             "eval_return_mean in progress.csv. Wall-clock time is summed across resumes. A seed "
+             "marked 'changed at resume' was continued with `es resume --accept-changes` and a "
+             "key that shapes θ changed (history.jsonl): its job.toml alone does not retrain it.")
 PAIR_SEEDS_NOTE = ("'pair seeds': es.pair_seeds of the row's runs. The paper's code reset the "
                    "two members of a pair independently ('independent'); with 'shared' (common "
                    "random numbers) the ratio is not like-for-like with the paper's.")
@@ -325,8 +333,10 @@ def _save_figure(fig, out_dir: Path, stem: str) -> list[Path]:
     for ext in ("png", "svg"):
         path = out_dir / "figures" / f"{stem}.{ext}"
         path.parent.mkdir(parents=True, exist_ok=True)
+        data = io.BytesIO()  # rendered whole first, then replaced atomically
         with matplotlib.rc_context({"svg.hashsalt": stem}):
-            fig.savefig(path, metadata={"Date": None} if ext == "svg" else None)
+            fig.savefig(data, format=ext, metadata={"Date": None} if ext == "svg" else None)
+        atomic_write(path, data.getvalue())
         files.append(path)
     plt.close(fig)
     return files
@@ -479,7 +489,17 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
           videos: bool = False, complete: bool = False) -> Report:
     """Find runs, compute both tables, write markdown, CSV, figures and index.md; with
     `videos`, also a GIF of each Table 1 / Table 2 group's best checkpoint (render_videos);
-    with `complete`, only the runs that have used their whole timestep budget."""
+    with `complete`, only the runs that have used their whole timestep budget. An `OSError`
+    while writing is one line (`DiskError`); every file is replaced atomically, so each one is
+    the old or the new version, never half of one."""
+    where = Path(out_dir) if out_dir is not None else Path(results_dir) / "report"
+    with write_errors(where, "the report", "every report file is its old or its new version, "
+                      "none half-written"):
+        return _build(results_dir, out_dir, command, videos, complete)
+
+
+def _build(results_dir: Path, out_dir: Path | None, command: str, videos: bool,
+           complete: bool) -> Report:
     results_dir = Path(results_dir)
     if not results_dir.is_dir():
         raise UsageError(f"{results_dir}: no such results directory")

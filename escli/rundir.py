@@ -5,6 +5,8 @@
       progress.csv        one row per iteration (runlog)
       checkpoints/        ckpt-XXXXXXXX.npz and best.npz (checkpoint)
       evaluation.json     written by `es evaluate` (evaluate), read by `es report`
+      history.jsonl       one line per `es resume`: when, from which iteration, what changed (runlog)
+      .lock               while a process writes the run: names it (runlock)
 
 Every other module asks this one for a path instead of spelling the layout out.
 """
@@ -19,6 +21,8 @@ JOB_FILE = "job.toml"
 PROGRESS_FILE = "progress.csv"
 CHECKPOINT_DIR = "checkpoints"
 EVALUATION_FILE = "evaluation.json"
+HISTORY_FILE = "history.jsonl"
+LOCK_FILE = ".lock"
 
 
 def run_dir_for(name: str, seed: int, out_root: Path) -> Path:
@@ -40,6 +44,14 @@ def checkpoint_dir(run_dir: Path) -> Path:
 
 def evaluation_file(run_dir: Path) -> Path:
     return Path(run_dir) / EVALUATION_FILE
+
+
+def history_file(run_dir: Path) -> Path:
+    return Path(run_dir) / HISTORY_FILE
+
+
+def lock_file(run_dir: Path) -> Path:
+    return Path(run_dir) / LOCK_FILE
 
 
 def is_run(path: Path) -> bool:

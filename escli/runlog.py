@@ -7,15 +7,18 @@ runs can be compared exactly (all columns but `TIME_COLUMNS`).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
+import json
 import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from escli.rundir import atomic_write
-from escli.spec import JobSpec
+from escli.rundir import atomic_write, history_file
+from escli.spec import Change, JobSpec
 
 COLUMNS = (
     "iteration", "timesteps", "frames", "episodes", "time_s",
@@ -94,11 +97,18 @@ class ProgressLog:
         atomic_write(self.path, (",".join(COLUMNS) + "\n").encode())
 
     def append(self, row: dict[str, Any]) -> None:
-        line = ",".join(_cell(row.get(c)) for c in COLUMNS) + "\n"
-        with open(self.path, "a", encoding="utf-8") as f:
-            f.write(line)
-            f.flush()
-            os.fsync(f.fileno())
+        """Append one row and fsync it; if the write fails, cut the file back to its old end
+        (so no half row is left) and raise the `OSError`."""
+        line = (",".join(_cell(row.get(c)) for c in COLUMNS) + "\n").encode()
+        with open(self.path, "ab", buffering=0) as f:  # unbuffered: nothing left to flush later
+            end = f.tell()
+            try:
+                f.write(line)
+                os.fsync(f.fileno())
+            except OSError:
+                with contextlib.suppress(OSError):
+                    f.truncate(end)
+                raise
 
     def rows(self) -> list[dict[str, str]]:
         with open(self.path, newline="", encoding="utf-8") as f:
@@ -112,3 +122,31 @@ class ProgressLog:
         writer.writeheader()
         writer.writerows(kept)
         atomic_write(self.path, out.getvalue().encode())
+
+
+def record_resume(run_dir: Path, iteration: int, changes: list[Change], software: dict,
+                  command: str) -> None:
+    """Add one line to `RUN_DIR/history.jsonl` for a resume from `iteration`: when, the keys
+    changed (`shapes_theta` ones accepted with --accept-changes listed in `accepted`), the
+    versions, the command. Rewritten whole and atomically, so it is never half a line."""
+    entry = {"time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "iteration": iteration,
+             "changes": {c.key: [c.old, c.new] for c in changes},
+             "accepted": [c.key for c in changes if c.shapes_theta],
+             "software": software, "command": command}
+    path = history_file(run_dir)
+    old = path.read_bytes() if path.is_file() else b""
+    atomic_write(path, old + (json.dumps(entry, ensure_ascii=False) + "\n").encode())
+
+
+def history(run_dir: Path) -> list[dict[str, Any]]:
+    """The run's resumes, oldest first (none if it never was resumed by this version)."""
+    path = history_file(run_dir)
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line]
+
+
+def accepted_changes(run_dir: Path) -> list[tuple[int, str]]:
+    """(iteration, key) of every θ-shaping change a resume accepted: such a run is no longer
+    the run its job.toml alone describes."""
+    return [(h["iteration"], key) for h in history(run_dir) for key in h.get("accepted", [])]

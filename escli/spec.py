@@ -10,8 +10,10 @@ loaded, is a value.
 from __future__ import annotations
 
 import difflib
+import json
 import tomllib
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, get_origin
 
@@ -367,6 +369,45 @@ def _check_override_key(parts: list[str], item: str) -> None:
                     return  # env.kwargs.<anything>
                 raise SpecError(f"--set {item!r}: '{'.'.join(parts[: depth + 1])}' is not a table")
             model = annotation
+
+
+# What a resumed run may change freely: when it stops, where and how its rollouts run, what is
+# evaluated and kept. None of it shapes θ (docs/architecture.md, Determinism); every other key
+# does, and `es resume` refuses a change to it unless told to accept it.
+FREE_TABLES = ("budget", "workers", "eval", "checkpoint")
+FREE_KEYS = ("es.noise_cache",)  # the cached table holds the same numbers as a computed one
+
+
+@dataclass(frozen=True)
+class Change:
+    """One key whose value differs between two specs."""
+
+    key: str  # dotted, e.g. "es.sigma"
+    old: Any
+    new: Any
+
+    @property
+    def shapes_theta(self) -> bool:
+        return not (self.key.split(".")[0] in FREE_TABLES or self.key in FREE_KEYS)
+
+    def __str__(self) -> str:
+        return f"{self.key}: {json.dumps(self.old)} → {json.dumps(self.new)}"
+
+
+def _flat(raw: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        if isinstance(value, Mapping):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def spec_changes(old: JobSpec, new: JobSpec) -> list[Change]:
+    """Every key whose value differs from `old` to `new`, in the spec's key order."""
+    a, b = _flat(old.model_dump(mode="json")), _flat(new.model_dump(mode="json"))
+    return [Change(k, a.get(k), b.get(k)) for k in dict.fromkeys([*a, *b]) if a.get(k) != b.get(k)]
 
 
 def to_toml(spec: JobSpec) -> str:

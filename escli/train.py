@@ -11,22 +11,23 @@ from __future__ import annotations
 import math
 import os
 import signal
+import sys
 import time
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from escli import es, rundir
+from escli import es, rundir, runlock
 from escli.backends import Backend, RolloutConfig, default_workers, make_backend
-from escli.checkpoint import CheckpointStore, version_changes
+from escli.checkpoint import CheckpointStore, software, version_changes
 from escli.envs import collect_reference_batch, make_env, stepping
-from escli.errors import EsError, Interrupted, SpecError, UsageError, WorkerError
-from escli.interrupts import Signalled, StopSignals, disk_errors
+from escli.errors import DiskError, EsError, Interrupted, SpecError, UsageError, WorkerError
+from escli.interrupts import Signalled, StopSignals, disk_errors, write_errors
 from escli.policies import make_policy
-from escli.runlog import Counters, ProgressLog, Reporter, RunInfo, Summary, new_row
-from escli.spec import JobSpec, from_toml, override, to_toml
+from escli.runlog import Counters, ProgressLog, Reporter, RunInfo, Summary, new_row, record_resume
+from escli.spec import JobSpec, from_toml, override, spec_changes, to_toml
 
 
 def run_dir_for(spec: JobSpec, out_root: Path) -> Path:
@@ -42,12 +43,17 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
                                policy.obs_dim)
     with _backend(spec, cfg, policy, workers) as backend:
         run_dir.mkdir(parents=True, exist_ok=True)
-        rundir.atomic_write(rundir.job_file(run_dir), to_toml(spec).encode())
-        ProgressLog(rundir.progress_file(run_dir)).create()
-        trainer = Trainer(spec, run_dir, backend, state, Counters(timesteps=ref_steps), reporter,
-                          _policy_arrays(cfg))
-        reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers, None, how))
-        return trainer.run(initial=True)
+        with runlock.holding(run_dir, reporter.warn):
+            _refuse_existing(run_dir)  # again, now that no other writer can start it
+            job = rundir.job_file(run_dir)
+            with write_errors(run_dir, "job.toml or progress.csv",
+                              "no run was started; free the space and train again"):
+                rundir.atomic_write(job, to_toml(spec).encode())
+                ProgressLog(rundir.progress_file(run_dir)).create()
+            trainer = Trainer(spec, run_dir, backend, state, Counters(timesteps=ref_steps),
+                              reporter, _policy_arrays(cfg))
+            reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers, None, how))
+            return trainer.run(initial=True)
 
 
 def start_runs(spec: JobSpec, seeds: list[int], out_root: Path, reporter_for,
@@ -68,15 +74,27 @@ def start_runs(spec: JobSpec, seeds: list[int], out_root: Path, reporter_for,
 
 def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
                iterations: int | None = None, workers: int | None = None,
-               overrides: list[str] = ()) -> Summary:
+               overrides: list[str] = (), accept_changes: bool = False) -> Summary:
     """Continue `run_dir` from its newest valid checkpoint, optionally with a new budget or
-    `--set`-style `overrides` (e.g. another backend), which are written to its job.toml."""
+    `--set`-style `overrides` (e.g. another backend), which are written to its job.toml.
+
+    The job (job.toml with the overrides) is compared with the spec stored in the checkpoint:
+    keys that cannot change θ (`spec.FREE_TABLES`, `spec.FREE_KEYS`) may differ; any other
+    difference is a `SpecError` listing each key, unless `accept_changes`. Each resume is a line
+    of `history.jsonl`. The run directory is locked (`runlock`) before anything is read."""
     _check_workers(workers)
     run_dir = Path(run_dir)
     job = rundir.job_file(run_dir)
     if not job.is_file():
         raise UsageError(f"{run_dir}: not a run directory (no {job.name}); "
                          "start one with `es train JOB`")
+    with runlock.holding(run_dir, reporter.warn):
+        return _resume_locked(run_dir, job, reporter, timesteps, iterations, workers, overrides,
+                              accept_changes)
+
+
+def _resume_locked(run_dir, job, reporter, timesteps, iterations, workers, overrides,
+                   accept_changes) -> Summary:
     spec = from_toml(job.read_text(encoding="utf-8"), job)
     budget = [f"budget.{k}={v}" for k, v in (("timesteps", timesteps), ("iterations", iterations))
               if v is not None]
@@ -84,6 +102,17 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
         spec = override(spec, [*overrides, *budget])
     store = CheckpointStore(rundir.checkpoint_dir(run_dir), spec.checkpoint.keep)
     ckpt = store.latest(warn=reporter.warn)
+    changes = spec_changes(from_toml(ckpt.spec_toml, f"{ckpt.path} (embedded job spec)"), spec)
+    shaping = [c for c in changes if c.shapes_theta]
+    if shaping and not accept_changes:
+        raise SpecError(f"{job}: differs from the spec of {ckpt.path.name} (iteration "
+                        f"{ckpt.state.iteration}) in keys that shape θ: "
+                        + "; ".join(map(str, shaping))
+                        + "; restore them, or continue with them: es resume --accept-changes")
+    for c in shaping:
+        reporter.warn(f"accepted {c} from iteration {ckpt.state.iteration}; recorded in "
+                      f"{rundir.history_file(run_dir)}: this run is no longer reproducible from "
+                      "its job.toml alone")
     changed = version_changes(ckpt.software)
     if changed:
         reporter.warn(f"{ckpt.path}: made with other versions ({', '.join(changed)}); the run "
@@ -93,9 +122,13 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
         raise SpecError(f"{ckpt.path}: θ has {ckpt.state.theta_d.size} parameters but "
                         f"{job} describes a policy with {policy.num_params}")
     with _backend(spec, cfg, policy, workers) as backend:
-        rundir.atomic_write(job, to_toml(spec).encode())
-        log = ProgressLog(rundir.progress_file(run_dir))
-        log.truncate_after(ckpt.state.iteration)
+        with write_errors(run_dir, "job.toml, history.jsonl or progress.csv",
+                          "its checkpoints are intact; free the space and resume again"):
+            rundir.atomic_write(job, to_toml(spec).encode())
+            record_resume(run_dir, ckpt.state.iteration, changes, software(),
+                          " ".join(["es", *sys.argv[1:]]))
+            log = ProgressLog(rundir.progress_file(run_dir))
+            log.truncate_after(ckpt.state.iteration)
         trainer = Trainer(spec, run_dir, backend, ckpt.state, Counters(**ckpt.counters), reporter,
                           _policy_arrays(cfg))
         reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers,
@@ -107,11 +140,16 @@ def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
 def check_new_run(spec: JobSpec, out_root: Path) -> Path:
     """The run directory for a new run; an error if a run is there or it cannot be made."""
     run_dir = run_dir_for(spec, out_root)
+    runlock.check_unlocked(run_dir)
+    _refuse_existing(run_dir)
+    _check_writable(run_dir)
+    return run_dir
+
+
+def _refuse_existing(run_dir: Path) -> None:
     if rundir.holds_a_run(run_dir):
         raise UsageError(f"{run_dir}: a run already exists here; continue it with "
                          f"`es resume {run_dir}` or choose another --out/--seed")
-    _check_writable(run_dir)
-    return run_dir
 
 
 def _build(spec: JobSpec, reference_batch: np.ndarray | None = None):
@@ -172,6 +210,26 @@ def _count(c: Counters, lengths) -> None:
     c.episodes += int(np.size(lengths))
 
 
+@dataclass(frozen=True)
+class Evaluated:
+    """One evaluation during training: its episodes' returns and lengths (m episodes)."""
+
+    returns_m: np.ndarray
+    lengths_m: np.ndarray
+    finite_m: np.ndarray  # the finite returns, which the mean is taken over
+    improved: bool  # a new best evaluation (best.npz is rewritten)
+
+    @property
+    def non_finite(self) -> int:
+        return self.returns_m.size - self.finite_m.size
+
+    def columns(self) -> dict[str, float]:
+        nan = math.nan
+        return {"eval_return_mean": float(self.finite_m.mean()) if self.finite_m.size else nan,
+                "eval_return_std": float(self.finite_m.std()) if self.finite_m.size else nan,
+                "eval_len_mean": float(self.lengths_m.mean())}
+
+
 class Trainer:
     """Owns the loop of one session over one run directory."""
 
@@ -201,9 +259,9 @@ class Trainer:
                 self._stop(Interrupted(f"{name}: stopped after iteration {self.state.iteration}, "
                                        f"checkpoint written; continue with `es resume {self.run_dir}`",
                                        128 + e.signum))
-            except WorkerError as e:
-                self._stop(WorkerError(f"{e}; stopped after iteration {self.state.iteration}, "
-                                       f"checkpoint written; `es resume {self.run_dir}` continues"))
+            except (WorkerError, DiskError) as e:
+                self._stop(type(e)(f"{e}; stopped after iteration {self.state.iteration}, "
+                                   f"checkpoint written; `es resume {self.run_dir}` continues"))
             self.checkpoint()
         summary = Summary(self.run_dir, self.state.iteration, self.counters, reason)
         self.reporter.finish(summary)
@@ -216,22 +274,10 @@ class Trainer:
         t0 = time.monotonic()
         evaluated = self._evaluate_if_due(self.state, c)
         if evaluated is not None:
-            returns_m, lengths_m, _ = evaluated
-            row = new_row(**{"iteration": 0, "timesteps": c.timesteps,
-                   "frames": c.timesteps * self.spec.env.frames_per_step, "episodes": c.episodes,
-                   "time_s": round(self._elapsed(), 3),
-                   "eval_return_mean": float(returns_m.mean()),
-                   "eval_return_std": float(returns_m.std()),
-                   "eval_len_mean": float(lengths_m.mean()),
-                   "theta_norm": float(np.linalg.norm(self.state.theta_d)),
-                   "obs_count": self.state.obstat.count,
-                   "steps_per_s": round((c.timesteps - self.counters.timesteps)
-                                        / max(time.monotonic() - t0, 1e-9), 1)})
-            with self.signals.critical():
-                self.log.append(row)
-                self.counters = c
-            self.reporter.iteration(row, self.counters)
-        self._checkpoint_if_due(evaluated)
+            row = self._row(self.state, c, evaluated, c.timesteps - self.counters.timesteps,
+                            time.monotonic() - t0)
+            self._commit(row, self.state, c, evaluated)
+        self._checkpoint_if_due()
         self.checkpoint()
 
     def _stop(self, error: EsError) -> None:
@@ -263,22 +309,39 @@ class Trainer:
         _count(c, told.lengths_n2)
         evaluated = self._evaluate_if_due(state, c)
         seconds = time.monotonic() - t0
-        row = self._row(state, c, told, info, asked.max_steps, evaluated,
-                        c.timesteps - self.counters.timesteps, seconds)
+        row = self._row(state, c, evaluated, c.timesteps - self.counters.timesteps, seconds,
+                        told, info, asked.max_steps)
         row["worker_busy"] = round((self.backend.busy_s - busy0)
                                    / max(seconds * self.backend.workers, 1e-9), 4)
-        with self.signals.critical():  # the row and the state it describes, together
-            self.log.append(row)
-            self.state, self.counters = state, c
-        self.reporter.iteration(row, self.counters)
+        self._commit(row, state, c, evaluated)
         for notice in self.backend.drain_notices():
             self.reporter.warn(notice)
         if info.dropped_pairs:
             self.reporter.warn(f"iteration {row['iteration']}: dropped {info.dropped_pairs} "
                                "pairs with non-finite returns")
-        self._checkpoint_if_due(evaluated)
+        self._checkpoint_if_due()
 
-    def _evaluate_if_due(self, st: es.ESState, c: Counters):
+    def _commit(self, row: dict[str, Any], state: es.ESState, c: Counters,
+                evaluated: Evaluated | None) -> None:
+        """The row, the state it describes and (on a new best evaluation) best.npz, together:
+        a signal waits until all three are written, so best.npz always holds the checkpoint's
+        `best_eval`."""
+        with self.signals.critical():
+            path = rundir.progress_file(self.run_dir)
+            with write_errors(path, f"iteration {row['iteration']}'s row", "no half row is left"):
+                self.log.append(row)
+            self.state, self.counters = state, c
+            if evaluated is not None and evaluated.improved:
+                with disk_errors(self.store.directory):
+                    self.store.save_best(self.state, self._counters(), self.spec_toml,
+                                         self.policy_arrays)
+        self.reporter.iteration(row, self.counters)
+        if evaluated is not None and evaluated.non_finite:
+            self.reporter.warn(f"iteration {row['iteration']}: {evaluated.non_finite} of "
+                               f"{evaluated.returns_m.size} evaluation episodes had a non-finite "
+                               "return; the evaluation is the mean of the others")
+
+    def _evaluate_if_due(self, st: es.ESState, c: Counters) -> Evaluated | None:
         i = st.iteration
         if not self.spec.eval.due(i):
             return None
@@ -286,48 +349,49 @@ class Trainer:
         returns_m, lengths_m = self.backend.run_eval(st.theta_d, st.obstat.mean_o,
                                                      st.obstat.std_o, seeds)
         _count(c, lengths_m)
-        c.last_eval, c.last_eval_iteration = float(returns_m.mean()), i
+        finite_m = returns_m[np.isfinite(returns_m)]
+        c.last_eval = float(finite_m.mean()) if finite_m.size else math.nan
+        c.last_eval_iteration = i
         improved = math.isfinite(c.last_eval) and (
             c.best_eval is None or not math.isfinite(c.best_eval) or c.last_eval > c.best_eval)
         if improved:  # the one place the best evaluation is tracked
             c.best_eval, c.best_iteration = c.last_eval, i
-        return returns_m, lengths_m, improved
+        return Evaluated(returns_m, lengths_m, finite_m, improved)
 
-    def _row(self, st, c, told, info, cap, evaluated, steps, seconds) -> dict[str, Any]:
-        r = told.returns_n2
-        finite = r[np.isfinite(r)]
-        row = new_row(**{
+    def _row(self, st: es.ESState, c: Counters, evaluated: Evaluated | None, steps: int,
+             seconds: float, told: es.Tell | None = None, info: es.UpdateInfo | None = None,
+             cap: int | None = None) -> dict[str, Any]:
+        """The progress.csv row of the state after `st.iteration` updates; row 0 (θ₀'s
+        evaluation) has no `told` and no `info`."""
+        values: dict[str, Any] = {
             "iteration": st.iteration,
             "timesteps": c.timesteps,
             "frames": c.timesteps * self.spec.env.frames_per_step,
             "episodes": c.episodes,
             "time_s": round(self._elapsed(), 3),
-            "return_mean": float(finite.mean()) if finite.size else None,
-            "return_std": float(finite.std()) if finite.size else None,
-            "return_max": float(finite.max()) if finite.size else None,
-            "return_min": float(finite.min()) if finite.size else None,
-            "eval_return_mean": None, "eval_return_std": None, "eval_len_mean": None,
-            "episode_len_mean": float(told.lengths_n2.mean()),
-            "episode_cap": cap,
-            "grad_norm": info.grad_norm,
-            "update_ratio": info.update_ratio,
             "theta_norm": float(np.linalg.norm(st.theta_d)),
-            "dropped_pairs": info.dropped_pairs,
             "obs_count": st.obstat.count,
             "steps_per_s": round(steps / max(seconds, 1e-9), 1),
-        })
+        }
+        if told is not None and info is not None:
+            r = told.returns_n2
+            finite = r[np.isfinite(r)]
+            values.update({
+                "return_mean": float(finite.mean()) if finite.size else None,
+                "return_std": float(finite.std()) if finite.size else None,
+                "return_max": float(finite.max()) if finite.size else None,
+                "return_min": float(finite.min()) if finite.size else None,
+                "episode_len_mean": float(told.lengths_n2.mean()),
+                "episode_cap": cap,
+                "grad_norm": info.grad_norm,
+                "update_ratio": info.update_ratio,
+                "dropped_pairs": info.dropped_pairs,
+            })
         if evaluated is not None:
-            returns_m, lengths_m, _ = evaluated
-            row.update(eval_return_mean=float(returns_m.mean()),
-                       eval_return_std=float(returns_m.std()),
-                       eval_len_mean=float(lengths_m.mean()))
-        return row
+            values.update(evaluated.columns())
+        return new_row(**values)
 
-    def _checkpoint_if_due(self, evaluated) -> None:
-        if evaluated is not None and evaluated[2]:  # a new best evaluation
-            with self.signals.critical(), disk_errors(self.store.directory):
-                self.store.save_best(self.state, self._counters(), self.spec_toml,
-                                     self.policy_arrays)
+    def _checkpoint_if_due(self) -> None:
         if self.state.iteration % self.spec.checkpoint.every == 0:
             self.checkpoint()
 

@@ -1,4 +1,5 @@
-"""Lint as part of the suite: ruff with a complexity cap (pyproject's [tool.ruff])."""
+"""Lint as part of the suite: ruff, with a complexity cap (pyproject's [tool.ruff]), over all the
+Python in the repository."""
 
 import subprocess
 import sys
@@ -8,7 +9,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_ruff_is_clean():
-    paths = [p for p in ("escli", "tests", "benchmarks", "jobs") if (REPO / p).is_dir()]
+    paths = [p for p in ("escli", "tests", "benchmarks", "jobs", "results", "docs") if (REPO / p).is_dir()]
     r = subprocess.run([sys.executable, "-m", "ruff", "check", *paths],
                        cwd=REPO, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr

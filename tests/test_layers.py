@@ -1,0 +1,136 @@
+"""The import layers of docs/architecture.md, checked on the code: every `escli` import (inside
+functions and `TYPE_CHECKING` blocks too) goes to the importer's own layer or one below, and
+the module graph has no circle."""
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PKG = REPO / "escli"
+
+
+def modules(root: Path = PKG) -> dict[str, Path]:
+    """Dotted names below the package ('envs.atari', 'backends', '__init__') → file."""
+    out = {}
+    for path in sorted(root.rglob("*.py")):
+        parts = list(path.relative_to(root).with_suffix("").parts)
+        if parts[-1] == "__init__" and len(parts) > 1:
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+def _resolve(name: str, known: dict[str, Path]) -> str | None:
+    """The longest known module that `name` (a module or a name inside one) lies in."""
+    parts = name.split(".")
+    while parts:
+        if ".".join(parts) in known:
+            return ".".join(parts)
+        parts.pop()
+    return None
+
+
+def imports(known: dict[str, Path]) -> dict[str, set[str]]:
+    """module → the escli modules it imports, anywhere in its file."""
+    graph: dict[str, set[str]] = {}
+    for name, path in known.items():
+        package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+        if name == "__init__":
+            package = []
+        deps: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [a.name[len("escli."):] for a in node.names if a.name.startswith("escli.")]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package[: len(package) - node.level + 1]
+                    module = ".".join([*base, *([node.module] if node.module else [])])
+                elif node.module == "escli" or (node.module or "").startswith("escli."):
+                    module = node.module[len("escli."):] if node.module != "escli" else ""
+                else:
+                    continue
+                targets = [f"{module}.{a.name}".strip(".") for a in node.names] or [module]
+                targets = [t if _resolve(t, known) == t else module or "__init__" for t in targets]
+            deps |= {d for t in targets if (d := _resolve(t, known) or "__init__") != name}
+        graph[name] = deps
+    return graph
+
+
+def layer_table() -> dict[str, int]:
+    """docs/architecture.md's layer table: unit ('envs', 'policies.init') → layer number."""
+    text = (REPO / "docs" / "architecture.md").read_text(encoding="utf-8")
+    units = {}
+    for number, cell in re.findall(r"^\| (\d+) [^|]*\| ([^|]*) \|", text, re.M):
+        for unit in re.findall(r"`([^`]+)`", cell):
+            units[unit.replace("/", ".")] = int(number)
+    return units
+
+
+def layer_of(module: str, units: dict[str, int]) -> int:
+    found = _resolve(module, dict.fromkeys(units))
+    if found is None:
+        raise AssertionError(f"escli/{module.replace('.', '/')}: in no layer of "
+                             "docs/architecture.md; add it to the table")
+    return units[found]
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Every circle found by a depth-first walk (each reported once, from its first module)."""
+    found, state = [], {}
+
+    def walk(node: str, path: list[str]) -> None:
+        state[node] = "open"
+        for dep in sorted(graph.get(node, ())):
+            if state.get(dep) == "open":
+                found.append(path[path.index(dep):] + [dep])
+            elif dep not in state:
+                walk(dep, [*path, dep])
+        state[node] = "done"
+
+    for node in sorted(graph):
+        if node not in state:
+            walk(node, [node])
+    return found
+
+
+def test_the_layer_table_is_read():
+    units = layer_table()
+    assert units["errors"] == 1 and units["es"] == 3 and units["cli"] == 9
+    assert units["policies.init"] == 1 and units["policies"] == 4
+
+
+def test_every_module_is_in_a_layer_and_imports_nothing_above_it():
+    units, known = layer_table(), modules()
+    graph = imports(known)
+    upward = [f"{m} (layer {layer_of(m, units)}) imports {d} (layer {layer_of(d, units)})"
+              for m, deps in graph.items() for d in sorted(deps)
+              if layer_of(d, units) > layer_of(m, units)]
+    assert not upward, upward
+
+
+def test_escli_has_no_import_circle():
+    assert circles(imports(modules())) == []
+
+
+def test_the_checks_catch_a_circle_and_an_upward_import(tmp_path):
+    """The checker itself, on a package made to break both rules."""
+    pkg = tmp_path / "escli"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "errors.py").write_text("def f():\n    from escli import spec  # upward, lazily\n")
+    (pkg / "spec.py").write_text("from escli.errors import f\n")
+    (pkg / "sub" / "__init__.py").write_text("from .a import x\n")
+    (pkg / "sub" / "a.py").write_text("from escli.sub import y\nx = 1\n")
+    graph = imports(modules(pkg))
+    assert graph["errors"] == {"spec"} and graph["spec"] == {"errors"}
+    assert graph["sub"] == {"sub.a"} and graph["sub.a"] == {"sub"}
+    assert sorted(map(tuple, circles(graph))) == [("errors", "spec", "errors"),
+                                                  ("sub", "sub.a", "sub")]
+    units = {"errors": 1, "spec": 2}
+    assert layer_of("errors", units) < layer_of("spec", units)
+    with pytest.raises(AssertionError, match="in no layer"):
+        layer_of("sub", units)
