@@ -15,7 +15,7 @@ The es policies also learn during the run, which the ceiling's do not; that diff
 
 The raw ceiling is the same loop without gymnasium: per step the same MLP, `data.ctrl[:] = a`,
 `mujoco.mj_step(model, data, nstep=frame_skip)` and the observation built into a preallocated
-buffer (`escli.mujoco_direct`'s `_observe`), episodes ended by the environment's health check
+buffer (`escli.envs.mujoco`'s `_observe`), episodes ended by the environment's health check
 and its 1,000-step limit, reset by gymnasium's own `reset`. Nothing cheaper gives the same
 episodes, so es/raw is the share of the physics' rate that es keeps, and es/ceiling can reach
 at most raw/ceiling (the raw column over the ceiling column, with the policy's cost in both):
@@ -72,7 +72,7 @@ def _raw_loop(env_id: str, seconds: float, seed: int, out) -> None:
     import mujoco
     import numpy as np
 
-    from escli.mujoco_direct import DIRECT
+    from escli.envs.mujoco import DIRECT
 
     env = gym.make(env_id)
     u = env.unwrapped

@@ -41,7 +41,7 @@ VALIDATED = {
 }
 # Constraints checked outside escli/spec.py, appended to the derived `allowed` text.
 CHECKED_ELSEWHERE = {
-    "env.id": "any registered gymnasium id, or `module:Id` (escli/envs.py checks it)",
+    "env.id": "any registered gymnasium id, or `module:Id` (escli/envs/build.py checks it)",
     "es.noise_table_size": "at least the policy's number of parameters (checked when training "
                            "starts, escli/train.py)",
 }

@@ -45,8 +45,8 @@ class EnvSpec(_Table):
     direct: bool = Field(True, description="step the simulation directly instead of through "
                          "gymnasium's Python layer, where that was conformance-tested to give the "
                          "same episodes bit for bit: the v5 Table 1 MuJoCo environments "
-                         "(escli/mujoco_direct.py) and the Atari preprocessing "
-                         "(escli/atari_direct.py); false = always gymnasium")
+                         "(escli/envs/mujoco.py) and the Atari preprocessing "
+                         "(escli/envs/atari.py); false = always gymnasium")
 
     @property
     def is_atari(self) -> bool:

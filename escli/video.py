@@ -139,22 +139,12 @@ def software_gl() -> bool:
     return backend == "osmesa" or any(word in renderer for word in SOFTWARE_GL)
 
 
-def is_mujoco(env_id: str) -> bool:
-    """Whether `env_id` is registered with a MuJoCo entry point (no MuJoCo import)."""
-    module, sep, name = env_id.rpartition(":")
-    try:
-        if sep:
-            importlib.import_module(module)
-        entry = gym.spec(name).entry_point
-    except (ImportError, gym.error.Error):
-        return False  # make_env reports it
-    return "mujoco" in (entry if isinstance(entry, str) else getattr(entry, "__module__", ""))
-
-
 def render_kwargs(env_spec, size: tuple[int, int] | None) -> dict:
     """What `gymnasium.make` needs to render: `render_mode`, and for MuJoCo the frame size
     (after choosing a GL backend). Neither changes observations, rewards or dynamics."""
     kwargs = {"render_mode": "rgb_array"}
+    from escli.envs import is_mujoco
+
     if not env_spec.is_atari and is_mujoco(env_spec.id):
         choose_mujoco_gl()
         kwargs["width"], kwargs["height"] = size or MUJOCO_SIZE

@@ -8,8 +8,8 @@ actions; the stacked frames, rewards, `terminated` and `truncated` must be equal
 import numpy as np
 import pytest
 
-from escli.atari_direct import AtariDirect
 from escli.envs import make_env, make_rollout_env, stepping
+from escli.envs.atari import AtariDirect
 from escli.spec import EnvSpec
 
 

@@ -10,8 +10,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from escli import mujoco_direct
 from escli.envs import make_rollout_env, stepping
+from escli.envs import mujoco as mujoco_direct
 from escli.policies import make_policy
 from escli.spec import EnvSpec, PolicySpec
 

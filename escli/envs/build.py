@@ -1,4 +1,6 @@
-"""Environment construction from `[env]`, with errors that name the key."""
+"""Building environments from `[env]`, with errors that name the key: id checks, the
+rollout environment (gymnasium's, or a direct one where conformance-tested), the VBN
+reference batch."""
 
 from __future__ import annotations
 
@@ -9,75 +11,47 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
+from escli.envs.atari import direct_atari, make_atari, register_atari
 from escli.errors import SpecError
 from escli.spec import EnvSpec
 
 
-def check_env_id(env_id: str) -> None:
-    """Raise a `SpecError` with close matches if `env_id` is not registered.
-
-    `module:EnvId` (gymnasium's own syntax) first imports `module`, which registers `EnvId`.
-    """
+def registered_id(env_id: str) -> str:
+    """The gymnasium id of `env_id`. For `module:EnvId` (gymnasium's own syntax) `module` is
+    imported first, which registers `EnvId`. The one parser of that syntax."""
     module, sep, name = env_id.rpartition(":")
-    if sep:
-        try:
-            importlib.import_module(module)
-        except ImportError as e:
-            raise SpecError(f"env.id: cannot import module '{module}' for '{env_id}': {e}") from None
-        env_id = name
-    if env_id in gym.registry:
-        return
-    close = difflib.get_close_matches(env_id, list(gym.registry), n=3, cutoff=0.6)
-    hint = f" (close matches: {', '.join(close)})" if close else ""
-    raise SpecError(f"env.id: unknown environment '{env_id}'{hint}")
-
-
-ATARI_MAX_FRAMES = 108_000  # 30 minutes of play at 60 Hz, the evaluation protocol's limit
-
-
-def _register_atari() -> None:
+    if not sep:
+        return env_id
     try:
-        import ale_py
-    except ImportError:
-        raise SpecError("env.id: Atari ids need ale-py (pip install ale-py)") from None
-    gym.register_envs(ale_py)
+        importlib.import_module(module)
+    except ImportError as e:
+        raise SpecError(f"env.id: cannot import module '{module}' for '{env_id}': {e}") from None
+    return name
 
 
-class FireReset(gym.Wrapper):
-    """Press FIRE (then RIGHT/UP, action 2) after reset, for games that wait for it."""
-
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        for action in (1, 2):
-            obs, _, terminated, truncated, info = self.env.step(action)
-            if terminated or truncated:
-                obs, info = self.env.reset(**kwargs)
-        return obs, info
+def check_env_id(env_id: str) -> None:
+    """Raise a `SpecError` with close matches if `env_id` is not registered."""
+    name = registered_id(env_id)
+    if name in gym.registry:
+        return
+    close = difflib.get_close_matches(name, list(gym.registry), n=3, cutoff=0.6)
+    hint = f" (close matches: {', '.join(close)})" if close else ""
+    raise SpecError(f"env.id: unknown environment '{name}'{hint}")
 
 
-def make_atari(spec: EnvSpec) -> gym.Env:
-    """The 2017 setup, not the v5 defaults: no sticky actions, frame skip done by the
-    Mnih et al. preprocessing (max over the last two frames, grayscale, 84×84, [0, 1]),
-    up to `noop_max` no-ops and FIRE at reset, 4 stacked frames, no reward clipping."""
-    from gymnasium.wrappers import AtariPreprocessing, FrameStackObservation
-
-    kwargs = {"frameskip": 1, "repeat_action_probability": 0.0, "full_action_space": False,
-              "max_num_frames_per_episode": ATARI_MAX_FRAMES, **spec.kwargs}
-    env = gym.make(spec.id, **kwargs)
-    env = AtariPreprocessing(env, noop_max=spec.noop_max, frame_skip=spec.frame_skip,
-                             screen_size=84, terminal_on_life_loss=False, grayscale_obs=True,
-                             scale_obs=True)
-    meanings = env.unwrapped.get_action_meanings()
-    if "FIRE" in meanings:
-        assert meanings[1] == "FIRE" and len(meanings) >= 3, meanings  # ALE's minimal sets
-        env = FireReset(env)
-    return FrameStackObservation(env, 4)
+def is_mujoco(env_id: str) -> bool:
+    """Whether `env_id` is registered with a MuJoCo entry point (without importing MuJoCo)."""
+    try:
+        entry = gym.spec(registered_id(env_id)).entry_point
+    except (SpecError, gym.error.Error):
+        return False  # make_env reports it
+    return "mujoco" in (entry if isinstance(entry, str) else getattr(entry, "__module__", ""))
 
 
 def make_env(spec: EnvSpec) -> gym.Env:
     """`gymnasium.make(spec.id, **spec.kwargs)`; a failure is a `SpecError` naming env.id."""
     if spec.is_atari:
-        _register_atari()
+        register_atari()
     check_env_id(spec.id)
     try:
         return make_atari(spec) if spec.is_atari else gym.make(spec.id, **spec.kwargs)
@@ -99,7 +73,7 @@ def make_rollout_env(spec: EnvSpec) -> tuple[gym.Env, int | None]:
     """The environment for rollouts, and the step limit the caller must enforce.
 
     Where `stepping(spec)` is "direct", a MuJoCo environment is stepped by
-    `escli.mujoco_direct` instead of gymnasium's own `step` (the same episodes, bit for bit).
+    `escli.envs.mujoco` instead of gymnasium's own `step` (the same episodes, bit for bit).
 
     The wrappers `gymnasium.make` adds around a plain environment only check the API, enforce
     reset-before-step, or count steps to truncate: they never change observations, rewards or
@@ -119,11 +93,7 @@ def make_rollout_env(spec: EnvSpec) -> tuple[gym.Env, int | None]:
 
 
 def _direct_atari(env: gym.Env, spec: EnvSpec):
-    if not spec.direct:
-        return None
-    from escli.atari_direct import direct_atari
-
-    return direct_atari(env, spec)
+    return direct_atari(env, spec) if spec.direct else None
 
 
 def _direct_class(env: gym.Env, spec: EnvSpec):
@@ -131,7 +101,7 @@ def _direct_class(env: gym.Env, spec: EnvSpec):
         return None
     if "mujoco" not in type(env).__module__:
         return None
-    from escli.mujoco_direct import direct_class  # imports mujoco: only for MuJoCo envs
+    from escli.envs.mujoco import direct_class  # imports mujoco: only for MuJoCo envs
 
     return direct_class(env, spec.kwargs)
 

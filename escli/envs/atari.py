@@ -1,6 +1,7 @@
-"""The Atari preprocessing without the wrapper stack, with the same observations bit for bit.
+"""Atari: the 2017 wrapper stack (`make_atari`, `FireReset`) and `AtariDirect`, the same
+preprocessing driven on the ALE directly, with the same observations bit for bit.
 
-`envs.make_atari` builds ALE → AtariPreprocessing → FireReset → FrameStackObservation(4). Per
+`make_atari` builds ALE → AtariPreprocessing → FireReset → FrameStackObservation(4). Per
 emulator frame that stack runs `AtariEnv.step` in Python, which copies the full colour screen
 (100 KB) and builds an info dict that the preprocessing throws away; per agent step it deep-copies
 the stacked frames. `AtariDirect` drives the same `ALEInterface` itself: `act` per frame, the
@@ -8,32 +9,87 @@ grey screen read only for the two frames that are max-pooled, the same `cv2.resi
 (INTER_AREA) and scaling, a frame stack in one preallocated array. Resets go through the raw
 `AtariEnv.reset` (its seeding of the emulator and of the no-op draw is gymnasium's own).
 
-Used only where conformance-tested (tests/test_atari_direct.py compares it with the wrapper
-stack frame by frame, no-op and FIRE resets included): the ale-py and gymnasium versions in
-`TESTED`, `env.kwargs` limited to `KWARGS`; `env.direct = false` turns it off.
+`AtariDirect` is used only where conformance-tested (tests/test_atari_direct.py compares it with
+the wrapper stack frame by frame, no-op and FIRE resets included): the ale-py and gymnasium
+versions in `TESTED`, `env.kwargs` limited to `KWARGS`; `env.direct = false` turns it off.
+It reads only public attributes of the raw `AtariEnv`: `ale`, `np_random`, `continuous`, and
+its `reset`.
 """
 
 from __future__ import annotations
 
 import importlib.metadata
 
-import cv2
+import gymnasium as gym
 import numpy as np
 
+from escli.errors import SpecError
+from escli.spec import EnvSpec
+
+ATARI_MAX_FRAMES = 108_000  # 30 minutes of play at 60 Hz, the evaluation protocol's limit
 TESTED = {"gymnasium": ("1.4.0",), "ale-py": ("0.12.1",)}
+# env.kwargs AtariDirect reproduces; `frameskip` is not among them, so the raw environment is
+# always make_atari's frameskip = 1 and AtariDirect need not read AtariEnv's private _frameskip
 KWARGS = frozenset({"repeat_action_probability", "max_num_frames_per_episode", "mode",
                     "difficulty", "full_action_space"})
 SCREEN = 84  # make_atari's screen_size
 STACK = 4  # make_atari's FrameStackObservation size
 
 
+def register_atari() -> None:
+    """Register the ALE's environments with gymnasium (a `SpecError` without ale-py)."""
+    try:
+        import ale_py
+    except ImportError:
+        raise SpecError("env.id: Atari ids need ale-py (pip install ale-py)") from None
+    gym.register_envs(ale_py)
+
+
+class FireReset(gym.Wrapper):
+    """Press FIRE (then RIGHT/UP, action 2) after reset, for games that wait for it."""
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        for action in (1, 2):
+            obs, _, terminated, truncated, info = self.env.step(action)
+            if terminated or truncated:
+                obs, info = self.env.reset(**kwargs)
+        return obs, info
+
+
+def make_atari(spec: EnvSpec) -> gym.Env:
+    """The 2017 setup, not the v5 defaults: no sticky actions, frame skip done by the
+    Mnih et al. preprocessing (max over the last two frames, grayscale, 84×84, [0, 1]),
+    up to `noop_max` no-ops and FIRE at reset, 4 stacked frames, no reward clipping."""
+    from gymnasium.wrappers import AtariPreprocessing, FrameStackObservation
+
+    kwargs = {"frameskip": 1, "repeat_action_probability": 0.0, "full_action_space": False,
+              "max_num_frames_per_episode": ATARI_MAX_FRAMES, **spec.kwargs}
+    env = gym.make(spec.id, **kwargs)
+    env = AtariPreprocessing(env, noop_max=spec.noop_max, frame_skip=spec.frame_skip,
+                             screen_size=84, terminal_on_life_loss=False, grayscale_obs=True,
+                             scale_obs=True)
+    meanings = env.unwrapped.get_action_meanings()
+    if "FIRE" in meanings:
+        assert meanings[1] == "FIRE" and len(meanings) >= 3, meanings  # ALE's minimal sets
+        env = FireReset(env)
+    return FrameStackObservation(env, 4)
+
+
 class AtariDirect:
     """`reset`/`step` of `make_atari(spec)`'s stack (`stack`, whose pieces it reads). `step`
     reuses one stacked-frames buffer: the caller must not keep it across steps."""
 
-    def __init__(self, stack, frame_skip: int, noop_max: int, fire: bool):
+    def __init__(self, stack, frame_skip: int, noop_max: int, fire: bool,
+                 full_action_space: bool = False):
+        import cv2  # here, not at the top: opencv is loaded for the direct path alone
+
+        self._resize, self._area = cv2.resize, cv2.INTER_AREA
         self.stack_env, self.raw = stack, stack.unwrapped
-        self.ale, self.action_set = self.raw.ale, self.raw._action_set
+        self.ale = self.raw.ale
+        # the ALE's own list, from which AtariEnv builds its private _action_set
+        self.action_set = (self.ale.getLegalActionSet() if full_action_space
+                           else self.ale.getMinimalActionSet())
         self.frame_skip, self.noop_max, self.fire = frame_skip, noop_max, fire
         self.observation_space, self.action_space = stack.observation_space, stack.action_space
         self.spec, self.unwrapped = stack.spec, self.raw
@@ -51,7 +107,7 @@ class AtariDirect:
     def _pooled(self) -> np.ndarray:  # AtariPreprocessing._get_obs
         if self.frame_skip > 1:
             np.maximum(self._screens[0], self._screens[1], out=self._screens[0])
-        obs = cv2.resize(self._screens[0], (SCREEN, SCREEN), interpolation=cv2.INTER_AREA)
+        obs = self._resize(self._screens[0], (SCREEN, SCREEN), interpolation=self._area)
         return np.asarray(obs, dtype=np.float32) / 255.0
 
     def _preprocessed_reset(self, seed):  # AtariPreprocessing.reset: no-ops, first screen
@@ -102,11 +158,9 @@ def _versions_tested() -> bool:
     return all(importlib.metadata.version(p) in ok for p, ok in TESTED.items())
 
 
-def direct_atari(stack, spec) -> AtariDirect | None:
+def direct_atari(stack, spec: EnvSpec) -> AtariDirect | None:
     """The direct path for `make_atari(spec)`'s `stack`, or None where not conformance-tested."""
     from gymnasium.wrappers import AtariPreprocessing, FrameStackObservation
-
-    from escli.envs import FireReset
 
     if not set(spec.kwargs) <= KWARGS or not _versions_tested():
         return None
@@ -116,6 +170,7 @@ def direct_atari(stack, spec) -> AtariDirect | None:
         env = env.env
     if chain[0] is not FrameStackObservation or AtariPreprocessing not in chain:
         return None
-    if getattr(stack.unwrapped, "continuous", False) or stack.unwrapped._frameskip != 1:
+    if getattr(stack.unwrapped, "continuous", False):
         return None
-    return AtariDirect(stack, spec.frame_skip, spec.noop_max, fire=FireReset in chain)
+    return AtariDirect(stack, spec.frame_skip, spec.noop_max, fire=FireReset in chain,
+                       full_action_space=bool(spec.kwargs.get("full_action_space", False)))
