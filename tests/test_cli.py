@@ -160,3 +160,14 @@ def test_python_dash_m_escli_and_one_version():
                        text=True, timeout=60)
     assert r.returncode == 0 and r.stdout.strip() == f"es {__version__}"
     assert importlib.metadata.version("escli") == __version__
+
+
+def test_seeds_option_parses_ranges_and_lists():
+    from escli.cli import parse_seeds
+    from escli.errors import UsageError
+
+    assert parse_seeds("0-5") == [0, 1, 2, 3, 4, 5]
+    assert parse_seeds("0,2,7") == [0, 2, 7] and parse_seeds("0-1,9") == [0, 1, 9]
+    for bad in ("a", "3-1", "1,1", ""):
+        with pytest.raises(UsageError):
+            parse_seeds(bad)

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from conftest import ES
 
-from escli import paper, report
+from escli import report
+from escli.report import paper, tables
 from escli.runlog import ProgressLog
 from escli.spec import to_toml, validate
 
@@ -46,12 +47,12 @@ def test_mean_curve_and_crossings_are_hand_computed(tmp_path):
                            (400_000, 1000.0)])  # longer seed: the mean stops at 300k
     warnings = []
     runs = report.find_runs(tmp_path, warnings)
-    t, m = report.mean_curve(runs)
+    t, m = tables.mean_curve(runs)
     assert t.tolist() == [100_000, 200_000, 300_000] and m.tolist() == [100.0, 500.0, 850.0]
     # TRPO 25 % = 276.59: between (100k, 100) and (200k, 500)
-    assert report.first_crossing(t, m, 276.59) == pytest.approx(100_000 + 176.59 / 400 * 100_000)
-    assert report.first_crossing(t, m, 50.0) == 100_000
-    assert report.first_crossing(t, m, 1000.0) is None
+    assert tables.first_crossing(t, m, 276.59) == pytest.approx(100_000 + 176.59 / 400 * 100_000)
+    assert tables.first_crossing(t, m, 50.0) == 100_000
+    assert tables.first_crossing(t, m, 1000.0) is None
 
     out = report.build(tmp_path)
     rows = read_csv(tmp_path / "report" / "table1.csv")
@@ -131,7 +132,7 @@ def test_reference_data_in_the_package_matches_the_shared_csvs():
             value = getattr(ours, key)
             assert (value is None) == (theirs[key] == "") and (
                 value is None or value == float(theirs[key]))
-    assert (REPO / "escli" / "data" / "table2.csv").read_bytes() == (
+    assert (REPO / "escli" / "report" / "data" / "table2.csv").read_bytes() == (
         SHARED / "table2.csv").read_bytes()
 
 
@@ -142,8 +143,9 @@ def test_a_run_keeps_every_updates_population_mean_for_the_atari_curves(tmp_path
     log.append({"iteration": 2, "timesteps": 2500, "return_mean": -19.5})
     log.append({"iteration": 3, "timesteps": 4000, "return_mean": -18.0, "eval_return_mean": -17.0})
     loaded = report.load_run(run)
-    assert loaded.population_t_u.tolist() == [2500.0, 4000.0]  # rows without one are skipped
-    assert loaded.population_u.tolist() == [-19.5, -18.0]
+    assert loaded.population.timesteps_k.tolist() == [2500.0, 4000.0]  # rows without one skipped
+    assert loaded.population.values_k.tolist() == [-19.5, -18.0]
+    assert loaded.population.iterations_k.tolist() == [2, 3]
     assert loaded.eval_k.tolist() == [-20.0, -17.0]
     report.build(tmp_path)
     assert (tmp_path / "report" / "figures" / "pong-ALE_Pong-v5.png").is_file()
@@ -161,7 +163,8 @@ def test_figure2_sets_are_atari_runs_side_by_side_at_several_frame_skips(tmp_pat
     assert list(sets) == [("ALE/Pong-v5", 0)]
     assert [r.frame_skip for r in sets["ALE/Pong-v5", 0]] == [1, 2]
     fs2 = sets["ALE/Pong-v5", 0][1]
-    assert report._by_update(fs2, "eval_return_mean") == ([1, 2], [-21.0, -19.0])
+    assert fs2.evaluations.iterations_k.tolist() == [1, 2]  # Figure 2's x axis: updates
+    assert fs2.evaluations.values_k.tolist() == [-21.0, -19.0]
     built = report.build(tmp_path)
     # Figure 2's runs are not Table 2 candidates: no row of theirs, no "evaluate it" warning
     no_eval = [w for w in built.warnings if "left out of Table 2" in w]
@@ -203,17 +206,6 @@ def test_a_real_tiny_run_through_es_report(tmp_path):
     for f in out.rglob("*"):  # shipped files hold no path of this machine
         if f.is_file():
             assert str(tmp_path) not in f.read_text(errors="replace"), f
-
-
-def test_seeds_option_parses_ranges_and_lists():
-    from escli.cli import parse_seeds
-    from escli.errors import UsageError
-
-    assert parse_seeds("0-5") == [0, 1, 2, 3, 4, 5]
-    assert parse_seeds("0,2,7") == [0, 2, 7] and parse_seeds("0-1,9") == [0, 1, 9]
-    for bad in ("a", "3-1", "1,1", ""):
-        with pytest.raises(UsageError):
-            parse_seeds(bad)
 
 
 def test_seeds_that_do_not_overlap_give_a_warning_not_a_crash(tmp_path):

@@ -82,3 +82,10 @@ def test_batches_give_the_same_results_and_fewer_messages():
     assert len(sent) == 4 + 2  # the two batches slot 1 held, sent again
     assert batch_size(40, 2, 0, auto_batches=True) == 5 and batch_size(40, 2, 0, False) == 1
     assert batch_size(5, 8, 0, auto_batches=True) == 1 and batch_size(40, 2, 7, False) == 7
+
+
+def test_pipeline_depth_drops_to_one_for_the_last_tasks():
+    from escli.backends.scheduler import PIPELINE, pipeline_depth
+
+    assert pipeline_depth(10, 2) == PIPELINE and pipeline_depth(3, 2) == PIPELINE
+    assert pipeline_depth(2, 2) == 1 and pipeline_depth(1, 2) == 1 and pipeline_depth(0, 4) == 1

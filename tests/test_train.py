@@ -167,13 +167,6 @@ def test_inverted_pendulum_learns_within_a_step_budget(tmp_path, reporter):
     assert summary.counters.best_eval >= 950, [r["eval_return_mean"] for r in reporter.rows]
 
 
-def test_pipeline_depth_drops_to_one_for_the_last_tasks():
-    from escli.backends.scheduler import PIPELINE, pipeline_depth
-
-    assert pipeline_depth(10, 2) == PIPELINE and pipeline_depth(3, 2) == PIPELINE
-    assert pipeline_depth(2, 2) == 1 and pipeline_depth(1, 2) == 1 and pipeline_depth(0, 4) == 1
-
-
 def test_early_evaluations_then_every(tmp_path, reporter):
     spec = small_spec(budget={"iterations": 7}, eval={"every": 3, "episodes": 1, "early": 2})
     start_run(spec, tmp_path, reporter)

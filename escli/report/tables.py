@@ -1,0 +1,169 @@
+"""Tables 1 and 2 as numbers: the mean curves, where they and each seed cross TRPO's levels,
+the Atari scores, what each run cost. Nothing here is text; `report.text` formats it last.
+
+Table 1 method: each seed's evaluation curve (eval_return_mean against timesteps) is linearly
+interpolated onto the union of all seeds' evaluation timesteps, restricted to the range every
+seed covers (so the mean ends where the shortest seed ends). The mean curve is then
+piecewise linear, and the timesteps at which it first reaches a TRPO score is found exactly by
+interpolating inside the segment where it crosses. Each seed's own crossing (on its own whole
+curve) gives the spread beside the mean's ratio and the count of seeds that reach a level.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from escli.report import paper
+from escli.report.runs import Groups, Run
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A group's seeds with evaluations and their mean curve (g grid points)."""
+
+    runs: list[Run]
+    t_g: np.ndarray
+    mean_g: np.ndarray
+
+
+def mean_curve(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
+    """(timesteps_g, mean return_g) over the range every run covers (empty if none is)."""
+    start = max(r.timesteps_k[0] for r in runs)
+    end = min(r.timesteps_k[-1] for r in runs)
+    grid = np.unique(np.concatenate([r.timesteps_k for r in runs]))
+    grid = grid[(grid >= start) & (grid <= end)]
+    mean = np.mean([np.interp(grid, r.timesteps_k, r.eval_k) for r in runs], axis=0)
+    return grid, mean
+
+
+def first_crossing(t_g: np.ndarray, r_g: np.ndarray, score: float) -> float | None:
+    """The first timestep at which the piecewise-linear curve reaches `score`, or None."""
+    above = np.nonzero(r_g >= score)[0]
+    if above.size == 0:
+        return None
+    i = int(above[0])
+    if i == 0:
+        return float(t_g[0])
+    t0, t1, r0, r1 = t_g[i - 1], t_g[i], r_g[i - 1], r_g[i]
+    return float(t0 + (score - r0) / (r1 - r0) * (t1 - t0))
+
+
+def curves_of(groups: Groups, warnings: list[str]) -> dict[tuple[str, str], Curve]:
+    """Per group: its runs with evaluations and their mean curve, where the seeds overlap."""
+    curves = {}
+    for (name, env_id), runs in groups.items():
+        usable = [r for r in runs if r.timesteps_k.size]
+        for r in runs:
+            if not r.timesteps_k.size:
+                warnings.append(f"{r.run_dir}: no evaluation rows, left out of the curves")
+        if not usable:
+            continue
+        t_g, mean_g = mean_curve(usable)
+        if not t_g.size:
+            warnings.append(f"{name} ({env_id}): the seeds' evaluation ranges do not overlap; "
+                            "no mean curve")
+            continue
+        curves[name, env_id] = Curve(usable, t_g, mean_g)
+    return curves
+
+
+@dataclass(frozen=True)
+class LevelResult:
+    """One Table 1 level of one group: where the mean curve and each seed reach TRPO's score."""
+
+    level: paper.TrpoLevel
+    hit: float | None  # timesteps at which the mean curve reaches it
+    peak: float  # the mean curve's highest return ...
+    peak_at: float  # ... and where
+    end: float  # the mean curve's last timestep
+    seed_hits: tuple[float | None, ...]  # each seed's own crossing, in seed order
+
+    @property
+    def ratio(self) -> float | None:
+        return None if self.hit is None else self.hit / self.level.trpo_timesteps
+
+    @property
+    def seed_ratios(self) -> tuple[float | None, ...]:
+        return tuple(None if h is None else h / self.level.trpo_timesteps for h in self.seed_hits)
+
+    @property
+    def reached(self) -> int:
+        return sum(h is not None for h in self.seed_hits)
+
+    def worse_than_paper(self) -> bool:
+        """Not reached, or a ratio above the paper's at the precision the table shows."""
+        return self.ratio is None or round(self.ratio, 2) > self.level.ratio
+
+
+@dataclass(frozen=True)
+class Table1Row:
+    name: str
+    env_id: str
+    curve: Curve
+    levels: list[LevelResult]  # 25, 50, 75, 100 %
+
+    @property
+    def pair_seeds(self) -> str:
+        return "/".join(sorted({r.pair_seeds for r in self.curve.runs}))
+
+    @property
+    def success(self) -> tuple[int, int]:
+        """(seeds that reach TRPO's final score within their budget, seeds)."""
+        return self.levels[-1].reached, len(self.curve.runs)
+
+
+def table1(curves: dict[tuple[str, str], Curve]) -> list[Table1Row]:
+    """Table 1 for the groups the paper has TRPO levels for."""
+    rows = []
+    for (name, env_id), c in curves.items():
+        levels = paper.levels_for(env_id)
+        if not levels:
+            continue
+        runs = sorted(c.runs, key=lambda r: r.seed)
+        k = int(np.argmax(c.mean_g))
+        rows.append(Table1Row(name, env_id, c, [
+            LevelResult(lv, first_crossing(c.t_g, c.mean_g, lv.trpo_score), float(c.mean_g[k]),
+                        float(c.t_g[k]), float(c.t_g[-1]),
+                        tuple(first_crossing(r.timesteps_k, r.eval_k, lv.trpo_score) for r in runs))
+            for lv in levels]))
+    return rows
+
+
+@dataclass(frozen=True)
+class Table2Row:
+    """One Atari group: our score over its evaluated seeds against the paper's."""
+
+    name: str
+    ref: paper.AtariScores
+    scores: np.ndarray  # each evaluated seed's evaluation.json return_mean
+    episodes: tuple[int, ...]  # episodes per evaluation, one per distinct value
+    frames: float  # mean training frames of the evaluated seeds
+
+
+def table2(groups: Groups, warnings: list[str]) -> list[Table2Row]:
+    rows = []
+    for (name, env_id), runs in groups.items():
+        ref = paper.atari_for(env_id)
+        if ref is None:
+            continue
+        evaluated = [r for r in runs if r.evaluation is not None]
+        for r in runs:
+            if r.evaluation is None:
+                warnings.append(f"{r.run_dir}: no evaluation.json, left out of Table 2; run "
+                                f"`es evaluate --checkpoint {r.run_dir}` to score it")
+        if not evaluated:
+            continue
+        rows.append(Table2Row(
+            name, ref, np.array([r.evaluation["return_mean"] for r in evaluated]),
+            tuple(sorted({r.evaluation["episodes"] for r in evaluated}, key=str)),
+            float(np.mean([r.evaluation["training_frames"] for r in evaluated]))))
+    return rows
+
+
+def runs_of(groups: Groups, in_table) -> list[Run]:
+    """The runs of the groups whose env id `in_table` accepts (`paper.levels_for`: Table 1's,
+    `paper.atari_for`: Table 2's), by group, then seed."""
+    return [r for (_, env_id), runs in groups.items() if in_table(env_id)
+            for r in sorted(runs, key=lambda r: r.seed)]

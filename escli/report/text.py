@@ -1,0 +1,136 @@
+"""The report's tables as text, formatted last from the numbers of `report.tables`: the
+`Table` rows and notes, markdown and CSV."""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass, field
+
+from escli.report import paper
+from escli.report.runs import Run, machine_cores
+from escli.report.tables import LevelResult, Table1Row, Table2Row
+
+
+@dataclass
+class Table:
+    title: str
+    columns: list[str]
+    rows: list[list[str]]
+    notes: list[str] = field(default_factory=list)
+
+
+T1_COLUMNS = ["environment (job)", "level", "TRPO score", "TRPO timesteps", "paper ES timesteps",
+              "paper ratio", "our ES timesteps", "our ratio", "seeds", "pair seeds"]
+T1_LAYOUT = ["environment (job)", "paper 25%", "paper 50%", "paper 75%", "paper 100%",
+             "ours 25%", "ours 50%", "ours 75%", "ours 100%", "pair seeds"]
+RUN_COLUMNS = ["job", "env", "seed", "timesteps", "budget", "wall-clock (min)",
+               "final evaluation (es evaluate)", "best training evaluation", "machine"]
+T2_COLUMNS = ["game", "job", "seeds", "our score", "eval episodes", "our training frames",
+              "of the paper's frames", "DQN", "A3C FF 1 day", "HyperNEAT", "ES FF 1 hour (paper)",
+              "A2C FF"]
+RUNS_NOTE = ("'final evaluation': evaluation.json, written by `es evaluate --checkpoint RUN_DIR` "
+             "(the newest checkpoint's θ); 'best training evaluation': the highest "
+             "eval_return_mean in progress.csv. Wall-clock time is summed across resumes. A seed "
+             "marked 'changed at resume' was continued with `es resume --accept-changes` and a "
+             "key that shapes θ changed (history.jsonl): its job.toml alone does not retrain it.")
+PAIR_SEEDS_NOTE = ("'pair seeds': es.pair_seeds of the row's runs. The paper's code reset the "
+                   "two members of a pair independently ('independent'); with 'shared' (common "
+                   "random numbers) the ratio is not like-for-like with the paper's.")
+ATARI_NOTE = (f"The paper's ES trained on {paper.PAPER_ATARI_FRAMES:,} frames per game (about "
+              "1 hour on 720 CPUs); 'our training frames' is what each run here used. DQN and "
+              "A3C were scored from human starts, ES and A2C with up to 30 random no-ops.")
+
+
+def steps(x: float) -> str:
+    return f"{x:,.0f}"
+
+
+def seeds(n: int) -> str:
+    return f"{n} seed" if n == 1 else f"{n} seeds"
+
+
+def _ratio(value: float | None) -> str:
+    return "—" if value is None else f"{value:.2f}"
+
+
+def _ours(lr: LevelResult) -> str:
+    if lr.hit is None:
+        return f"not reached by {steps(lr.end)} (max {lr.peak:.1f} at {steps(lr.peak_at)} steps)"
+    return steps(lr.hit)
+
+
+def table1_detail(rows: list[Table1Row]) -> Table:
+    out = [[f"{lr.level.env} ({row.name})", f"{lr.level.progress_pct}%",
+            f"{lr.level.trpo_score:.2f}", steps(lr.level.trpo_timesteps),
+            steps(lr.level.es_timesteps), f"{lr.level.ratio:.2f}", _ours(lr), _ratio(lr.ratio),
+            str(len(row.curve.runs)), row.pair_seeds]
+           for row in rows for lr in row.levels]
+    return Table("Table 1 (detail, as the paper's Table 3): timesteps to reach TRPO's score",
+                 T1_COLUMNS, out, [paper.PAPER_TIMESTEPS_NOTE, PAIR_SEEDS_NOTE])
+
+
+def worse_levels(rows: list[Table1Row]) -> list[str]:
+    """'env level' for every Table 1 cell where our ratio is above the paper's (or missing)."""
+    return [f"{row.levels[0].level.env} ({row.name}) {lr.level.progress_pct}%"
+            for row in rows for lr in row.levels if lr.worse_than_paper()]
+
+
+def table1_layout(rows: list[Table1Row]) -> Table:
+    out = [[f"{row.levels[0].level.env} ({row.name})",
+            *[f"{lr.level.ratio:.2f}" for lr in row.levels],
+            *[_ratio(lr.ratio) for lr in row.levels], row.pair_seeds] for row in rows]
+    worse = worse_levels(rows)
+    worse_note = ([f"Levels where our ratio is above the paper's or not reached: "
+                   f"{', '.join(worse)}."] if worse else [])
+    return Table("Table 1: ratio of ES timesteps to TRPO timesteps", T1_LAYOUT, out,
+                 [paper.PAPER_TIMESTEPS_NOTE, PAIR_SEEDS_NOTE, *worse_note])
+
+
+def runs_table(title: str, runs: list[Run], note: str) -> Table:
+    """One row per run: what it cost and what it reached."""
+    out = []
+    for r in runs:
+        final = r.evaluation["return_mean"] if r.evaluation else None
+        episodes = r.evaluation["episodes"] if r.evaluation else None
+        best = float(r.eval_k.max()) if r.eval_k.size else None
+        seed = str(r.seed) + (" (changed at resume: " + ", ".join(
+            f"{key} at iteration {i}" for i, key in r.changed) + ")" if r.changed else "")
+        cores = machine_cores(r.run_dir)
+        out.append([r.name, r.env_id, seed, steps(r.timesteps),
+                    steps(r.budget) if r.budget else "—", f"{r.time_s / 60:,.1f}",
+                    "—" if final is None else f"{final:.1f} ({episodes} episodes)",
+                    "—" if best is None else f"{best:.1f}",
+                    "—" if cores is None else f"{cores} cores"])
+    return Table(title, RUN_COLUMNS, out, [note])
+
+
+def _paper_cell(value: float | None) -> str:
+    return "—" if value is None else f"{value:.1f}"
+
+
+def table2_scores(rows: list[Table2Row]) -> Table:
+    out = []
+    for row in rows:
+        s, ref = row.scores, row.ref
+        cell = f"{s.mean():.1f}" + (f" ± {s.std():.1f}" if len(s) > 1 else "")
+        out.append([ref.game, row.name, str(len(s)), cell, "/".join(map(str, row.episodes)),
+                    steps(row.frames), f"{row.frames / paper.PAPER_ATARI_FRAMES:.1%}",
+                    *[_paper_cell(v) for v in (ref.dqn, ref.a3c_ff_1day, ref.hyperneat,
+                                               ref.es_ff_1hour, ref.a2c_ff)]])
+    return Table("Table 2: Atari final scores", T2_COLUMNS, out, [ATARI_NOTE])
+
+
+def markdown(table: Table) -> str:
+    lines = [f"## {table.title}", "", "| " + " | ".join(table.columns) + " |",
+             "|" + "---|" * len(table.columns)]
+    lines += ["| " + " | ".join(row) + " |" for row in table.rows]
+    return "\n".join(lines + [""] + [f"{n}" for n in table.notes] + [""])
+
+
+def csv_text(table: Table) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(table.columns)
+    writer.writerows(table.rows)
+    return out.getvalue()
