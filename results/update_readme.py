@@ -19,6 +19,7 @@ from escli.report import curve_stem
 
 ROOT = Path(__file__).resolve().parent.parent
 REPORT = ROOT / "results" / "report"
+REACHING = "seeds reaching TRPO's final score"  # a table1_layout.csv column
 ORDER = ["HalfCheetah", "Hopper", "InvertedDoublePendulum", "InvertedPendulum", "Swimmer",
          "Walker2d"]  # the paper's Table 1 rows
 
@@ -37,7 +38,8 @@ def block() -> str:
     for r in _rows("table1_runs.csv"):
         runs[r["env"].removesuffix("-v5")].append(r)
     lines = ["| environment | paper 25 % | 50 % | 75 % | 100 % | ours 25 % | 50 % | 75 % | "
-             "100 % | seeds done | minutes per seed |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "100 % | seeds reaching TRPO's final score | seeds done | minutes per seed |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for env in ORDER:
         row, done = layout.get(env), runs.get(env, [])
         finished = [r for r in done if int(r["timesteps"].replace(",", ""))
@@ -45,16 +47,18 @@ def block() -> str:
         minutes = (f"{sum(float(r['wall-clock (min)']) for r in finished) / len(finished):.1f}"
                    if finished else "—")
         if row is None:
-            lines.append(f"| {env} | | | | | not finished yet | | | | 0 of 6 | — |")
+            lines.append(f"| {env} | | | | | not finished yet | | | | | 0 of 6 | — |")
             continue
         cells = [row[f"paper {p}%"] for p in (25, 50, 75, 100)]
         ours = [row[f"ours {p}%"] for p in (25, 50, 75, 100)]
         lines.append(f"| {env} | " + " | ".join(cells) + " | " + " | ".join(ours)
-                     + f" | {len(finished)} of 6 | {minutes} |")
+                     + f" | {row[REACHING]} | {len(finished)} of 6 | {minutes} |")
     return "\n".join([
         "Ratio of ES timesteps to TRPO timesteps at 25/50/75/100 % of TRPO's final score (lower "
         "is better; `—`: not reached within the budget, 1.25 × the paper's ES timesteps), our "
-        "runs beside the paper's Table 1, from [results/report/table1.md](results/report/table1.md) "
+        "runs beside the paper's Table 1; in brackets the range of the seeds' own ratios "
+        "(`n.r.`: a seed that never reached the level), and how many seeds reach TRPO's final "
+        "score at all. From [results/report/table1.md](results/report/table1.md) "
         "(which also has the timesteps themselves, a note on every level where we are worse, "
         "and each run's cost). Seeds 0-5 per environment were fixed before any run; the report "
         "takes the runs that have used their whole budget (`es report --complete`), so a row "

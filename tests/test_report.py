@@ -68,7 +68,16 @@ def test_mean_curve_and_crossings_are_hand_computed(tmp_path):
     assert by_level["100%"]["our ratio"] == "—"
     assert by_level["25%"]["paper ratio"] == "0.28" and by_level["25%"]["TRPO score"] == "276.59"
     layout = (tmp_path / "report" / "table1.md").read_text()
-    assert "gymnasium v5" in layout and "| 0.28 | 0.52 | 0.78 | 0.88 | 0.65 |" in layout
+    # beside each mean ratio, the range of the seeds' own ones (hand-computed: seed 1 crosses
+    # 276.59 at 138,295 (/221,000 = 0.63), seed 0 at 146,098 (0.66); at 100 % only seed 1
+    # reaches 1,000, at 400,000 (/517,000 = 0.77)), and the seeds that reach TRPO's final score
+    assert "gymnasium v5" in layout and ("| 0.28 | 0.52 | 0.78 | 0.88 | 0.65 (0.63–0.66) | "
+                                         "0.75 (0.68–0.84) | 0.84 (0.77–0.89) | — (0.77–n.r.) | "
+                                         "1 of 2 | independent |") in layout
+    assert [(by_level[lv]["seeds reaching"], by_level[lv]["seeds' ratios: median (min–max)"])
+            for lv in ("25%", "50%", "75%", "100%")] == [
+        ("2 of 2", "0.64 (0.63–0.66)"), ("2 of 2", "0.76 (0.68–0.84)"),
+        ("2 of 2", "0.83 (0.77–0.89)"), ("1 of 2", "n.r. (0.77–n.r.)")]
     # 25 %: 0.65 > 0.28, 50 % and 75 %: above too (hand-computed above), 100 %: not reached
     assert ("Levels where our ratio is above the paper's or not reached: InvertedPendulum (ip) "
             "25%, InvertedPendulum (ip) 50%") in layout and "InvertedPendulum (ip) 100%" in layout

@@ -7,6 +7,8 @@ import csv
 import io
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from escli.report import paper
 from escli.report.runs import Run, machine_cores
 from escli.report.tables import LevelResult, Table1Row, Table2Row
@@ -21,9 +23,16 @@ class Table:
 
 
 T1_COLUMNS = ["environment (job)", "level", "TRPO score", "TRPO timesteps", "paper ES timesteps",
-              "paper ratio", "our ES timesteps", "our ratio", "seeds", "pair seeds"]
+              "paper ratio", "our ES timesteps", "our ratio", "seeds", "seeds reaching",
+              "seeds' ratios: median (min–max)", "pair seeds"]
 T1_LAYOUT = ["environment (job)", "paper 25%", "paper 50%", "paper 75%", "paper 100%",
-             "ours 25%", "ours 50%", "ours 75%", "ours 100%", "pair seeds"]
+             "ours 25%", "ours 50%", "ours 75%", "ours 100%", "seeds reaching TRPO's final score",
+             "pair seeds"]
+SPREAD_NOTE = ("'ours': the ratio of the seeds' mean curve, then in brackets the range of each "
+               "seed's own ratio (its own curve's first crossing of the level; 'n.r.': a seed that "
+               "never reached it within its budget), so a mean that hides a split shows one. "
+               "'seeds reaching TRPO's final score': how many seeds reach the 100 % level at all "
+               "within the budget, k of n, as ARS (Mania et al. 2018) reports it.")
 RUN_COLUMNS = ["job", "env", "seed", "timesteps", "budget", "wall-clock (min)",
                "final evaluation (es evaluate)", "best training evaluation", "machine"]
 T2_COLUMNS = ["game", "job", "seeds", "our score", "eval episodes", "our training frames",
@@ -54,6 +63,24 @@ def _ratio(value: float | None) -> str:
     return "—" if value is None else f"{value:.2f}"
 
 
+def _seed_ratio(value: float) -> str:
+    return "n.r." if value == float("inf") else f"{value:.2f}"
+
+
+def _spread(lr: LevelResult) -> tuple[str, str]:
+    """(median, 'min–max') of the seeds' own ratios, a seed that never reached the level
+    counting as +∞ ('n.r.')."""
+    r = np.sort([float("inf") if x is None else x for x in lr.seed_ratios])
+    return _seed_ratio(float(np.median(r))), f"{_seed_ratio(r[0])}–{_seed_ratio(r[-1])}"
+
+
+def _ours_ratio(lr: LevelResult) -> str:
+    """The mean curve's ratio with the seeds' range beside it: '0.58 (0.41–n.r.)'."""
+    if lr.reached == 0:
+        return _ratio(lr.ratio)
+    return f"{_ratio(lr.ratio)} ({_spread(lr)[1]})"
+
+
 def _ours(lr: LevelResult) -> str:
     if lr.hit is None:
         return f"not reached by {steps(lr.end)} (max {lr.peak:.1f} at {steps(lr.peak_at)} steps)"
@@ -64,10 +91,11 @@ def table1_detail(rows: list[Table1Row]) -> Table:
     out = [[f"{lr.level.env} ({row.name})", f"{lr.level.progress_pct}%",
             f"{lr.level.trpo_score:.2f}", steps(lr.level.trpo_timesteps),
             steps(lr.level.es_timesteps), f"{lr.level.ratio:.2f}", _ours(lr), _ratio(lr.ratio),
-            str(len(row.curve.runs)), row.pair_seeds]
+            str(len(row.curve.runs)), f"{lr.reached} of {len(lr.seed_hits)}",
+            "{} ({})".format(*_spread(lr)), row.pair_seeds]
            for row in rows for lr in row.levels]
     return Table("Table 1 (detail, as the paper's Table 3): timesteps to reach TRPO's score",
-                 T1_COLUMNS, out, [paper.PAPER_TIMESTEPS_NOTE, PAIR_SEEDS_NOTE])
+                 T1_COLUMNS, out, [paper.PAPER_TIMESTEPS_NOTE, SPREAD_NOTE, PAIR_SEEDS_NOTE])
 
 
 def worse_levels(rows: list[Table1Row]) -> list[str]:
@@ -79,12 +107,13 @@ def worse_levels(rows: list[Table1Row]) -> list[str]:
 def table1_layout(rows: list[Table1Row]) -> Table:
     out = [[f"{row.levels[0].level.env} ({row.name})",
             *[f"{lr.level.ratio:.2f}" for lr in row.levels],
-            *[_ratio(lr.ratio) for lr in row.levels], row.pair_seeds] for row in rows]
+            *[_ours_ratio(lr) for lr in row.levels], "{} of {}".format(*row.success),
+            row.pair_seeds] for row in rows]
     worse = worse_levels(rows)
     worse_note = ([f"Levels where our ratio is above the paper's or not reached: "
                    f"{', '.join(worse)}."] if worse else [])
     return Table("Table 1: ratio of ES timesteps to TRPO timesteps", T1_LAYOUT, out,
-                 [paper.PAPER_TIMESTEPS_NOTE, PAIR_SEEDS_NOTE, *worse_note])
+                 [paper.PAPER_TIMESTEPS_NOTE, SPREAD_NOTE, PAIR_SEEDS_NOTE, *worse_note])
 
 
 def runs_table(title: str, runs: list[Run], note: str) -> Table:
