@@ -31,7 +31,7 @@ from escli.es import estimate_gradient  # noqa: E402
 from escli.noise import NoiseTable  # noqa: E402
 from escli.optim import OptState, adam  # noqa: E402
 from escli.policies import make_policy  # noqa: E402
-from escli.spec import EnvSpec, PolicySpec  # noqa: E402
+from escli.spec import EnvSpec, PolicySpec, WorkersSpec  # noqa: E402
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scaling.md"
 BATCH = 16  # tasks per message in the batched measurement
@@ -43,8 +43,9 @@ def per_task_seconds(backend_name: str, cfg, dim, obs_dim, tasks: int, workers: 
                      batch: int = 1, aggregate: bool = False) -> tuple[float, float]:
     """(wall seconds, master CPU seconds) per task; the CPU time is what the master pays in
     series for every task, whatever the number of workers."""
-    with make_backend(backend_name, cfg, workers, dim, obs_dim, batch=batch,
-                      aggregate=aggregate) as b:
+    spec = WorkersSpec(backend=backend_name, count=workers, batch=batch, aggregate=aggregate,
+                       task_timeout=0.0)
+    with make_backend(spec, cfg, dim, obs_dim) as b:
         theta, mean, std = np.zeros(dim, np.float32), np.zeros(obs_dim), np.ones(obs_dim)
         b.run_eval(theta, mean, std, np.arange(20), max_steps=1)  # warm up
         idle = idle_cpu_rate()

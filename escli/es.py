@@ -26,6 +26,7 @@ a backend; workers call the pair and statistics rules above.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,11 +118,6 @@ def feeds_statistics(episode_return: float) -> bool:
     return bool(np.isfinite(episode_return))
 
 
-def ask(state: ESState, es: ESSpec, seed: int, noise: NoiseTable) -> Ask:
-    """Draw iteration `state.iteration`'s pairs (see `Strategy`)."""
-    return _ask(state, es, seed, noise)
-
-
 def _ask(state: ESState, es: ESSpec, seed: int, noise: NoiseTable) -> Ask:
     """Draw iteration `state.iteration`'s pairs.
 
@@ -198,12 +194,7 @@ def raw_fitness(returns_n2: np.ndarray) -> np.ndarray:
 FITNESS_SHAPINGS = {"centered_ranks": centered_ranks, "none": raw_fitness}
 
 
-def shape_fitness(returns_n2: np.ndarray, kind: str) -> np.ndarray:
-    """Fitness used for the gradient: centered ranks, or the raw returns (`none`)."""
-    return FITNESS_SHAPINGS[kind](returns_n2)
-
-
-def optimizer_step(es: ESSpec):
+def optimizer_step(es: ESSpec) -> Callable[[OptState, np.ndarray], tuple[np.ndarray, OptState]]:
     """`step(opt_state, loss_grad_d) -> (Δθ_d, opt_state)` for the spec's optimiser."""
     if es.optimizer == "adam":
         return lambda opt, g_d: adam(opt, g_d, es.learning_rate)
@@ -239,14 +230,15 @@ def estimate_gradient(
 
 @dataclass(frozen=True)
 class Strategy:
-    """ask/tell for one run: its `[es]` spec, seed and noise table, with the spec's choices
-    (fitness shaping, optimiser) resolved once instead of compared every iteration."""
+    """ask/tell for one run, the one way into the strategy: its `[es]` spec, seed and noise
+    table, with the spec's choices (fitness shaping, optimiser) resolved once instead of
+    compared every iteration."""
 
     es: ESSpec
     seed: int
     noise: NoiseTable
-    shape: object  # returns_n2 -> fitness_n2 (float32)
-    step: object  # (OptState, loss_grad_d) -> (Δθ_d, OptState)
+    shape: Callable[[np.ndarray], np.ndarray]  # returns_n2 -> fitness_n2 (float32)
+    step: Callable[[OptState, np.ndarray], tuple[np.ndarray, OptState]]  # (opt, ∇loss_d) -> (Δθ_d, opt)
 
     @classmethod
     def of(cls, es: ESSpec, seed: int, noise: NoiseTable) -> Strategy:
@@ -260,13 +252,6 @@ class Strategy:
 
     def eval_seeds(self, iteration: int, episodes: int) -> np.ndarray:
         return eval_seeds(self.seed, iteration, episodes)
-
-
-def tell(
-    state: ESState, asked: Ask, told: Tell, es: ESSpec, noise: NoiseTable
-) -> tuple[ESState, UpdateInfo]:
-    """One update of θ from the returns of the asked pairs (see `Strategy`)."""
-    return Strategy.of(es, 0, noise).tell(state, asked, told)
 
 
 def _tell(state: ESState, asked: Ask, told: Tell, strategy: Strategy) -> tuple[ESState, UpdateInfo]:

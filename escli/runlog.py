@@ -17,6 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+import numpy as np
+
+from escli.es import ESState, Tell, UpdateInfo
 from escli.rundir import atomic_write, history_file
 from escli.spec import Change, JobSpec
 
@@ -37,6 +40,40 @@ def new_row(**values: Any) -> dict[str, Any]:
     if unknown:
         raise KeyError(f"not progress.csv columns: {sorted(unknown)}")
     return {c: values.get(c) for c in COLUMNS}
+
+
+def progress_row(st: ESState, c: Counters, frames_per_step: int, time_s: float,
+                 steps_per_s: float, told: Tell | None = None, info: UpdateInfo | None = None,
+                 cap: int | None = None, evaluation: dict[str, float] | None = None
+                 ) -> dict[str, Any]:
+    """The one builder of a progress.csv row: the state after `st.iteration` updates and the
+    run's totals; the update's columns from `told` and `info` (row 0, θ₀'s evaluation, has
+    neither); the evaluation's columns if there was one. `worker_busy` is the loop's to add."""
+    values: dict[str, Any] = {
+        "iteration": st.iteration,
+        "timesteps": c.timesteps,
+        "frames": c.timesteps * frames_per_step,
+        "episodes": c.episodes,
+        "time_s": time_s,
+        "theta_norm": float(np.linalg.norm(st.theta_d)),
+        "obs_count": st.obstat.count,
+        "steps_per_s": steps_per_s,
+    }
+    if told is not None and info is not None:
+        r = told.returns_n2
+        finite = r[np.isfinite(r)]
+        values.update({
+            "return_mean": float(finite.mean()) if finite.size else None,
+            "return_std": float(finite.std()) if finite.size else None,
+            "return_max": float(finite.max()) if finite.size else None,
+            "return_min": float(finite.min()) if finite.size else None,
+            "episode_len_mean": float(told.lengths_n2.mean()),
+            "episode_cap": cap,
+            "grad_norm": info.grad_norm,
+            "update_ratio": info.update_ratio,
+            "dropped_pairs": info.dropped_pairs,
+        })
+    return new_row(**values, **(evaluation or {}))
 
 
 @dataclass

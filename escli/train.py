@@ -20,13 +20,21 @@ from typing import Any
 import numpy as np
 
 from escli import es, rundir, runlock
-from escli.backends import Backend, RolloutConfig, default_workers, make_backend
+from escli.backends import Backend, RolloutConfig, make_backend
 from escli.checkpoint import CheckpointStore, software, version_changes
 from escli.envs import collect_reference_batch, make_env, stepping
 from escli.errors import DiskError, EsError, Interrupted, SpecError, UsageError, WorkerError
 from escli.interrupts import Signalled, StopSignals, disk_errors, write_errors
-from escli.policies import make_policy
-from escli.runlog import Counters, ProgressLog, Reporter, RunInfo, Summary, new_row, record_resume
+from escli.policies import Policy, make_policy
+from escli.runlog import (
+    Counters,
+    ProgressLog,
+    Reporter,
+    RunInfo,
+    Summary,
+    progress_row,
+    record_resume,
+)
 from escli.spec import JobSpec, from_toml, override, spec_changes, to_toml
 
 
@@ -186,15 +194,10 @@ def _check_workers(workers: int | None) -> None:
         raise UsageError(f"--workers: expected a count >= 1, got {workers}")
 
 
-def _backend(spec: JobSpec, cfg: RolloutConfig, policy, workers: int | None) -> Backend:
-    w = spec.workers
-    count = w.count if workers is None else workers
-    if w.backend == "ray":  # 0 = one actor per CPU of the cluster, which only Ray knows
-        return make_backend("ray", cfg, count, policy.num_params, policy.obs_dim,
-                            w.task_timeout, w.task_retries, w.address, w.dashboard, w.batch,
-                            w.aggregate)
-    return make_backend(w.backend, cfg, count or default_workers(), policy.num_params,
-                        policy.obs_dim, w.task_timeout, w.task_retries, batch=w.batch)
+def _backend(spec: JobSpec, cfg: RolloutConfig, policy: Policy, workers: int | None) -> Backend:
+    """The job's backend; `workers` (`--workers`) overrides `workers.count` for this session."""
+    w = spec.workers if workers is None else spec.workers.model_copy(update={"count": workers})
+    return make_backend(w, cfg, policy.num_params, policy.obs_dim)
 
 
 def _check_writable(run_dir: Path) -> None:
@@ -233,7 +236,8 @@ class Evaluated:
 class Trainer:
     """Owns the loop of one session over one run directory."""
 
-    def __init__(self, spec, run_dir, backend, state, counters, reporter, policy_arrays):
+    def __init__(self, spec: JobSpec, run_dir: Path, backend: Backend, state: es.ESState,
+                 counters: Counters, reporter: Reporter, policy_arrays: dict[str, np.ndarray]):
         self.spec, self.run_dir, self.backend, self.reporter = spec, run_dir, backend, reporter
         self.policy_arrays = policy_arrays
         self.state, self.counters = state, counters
@@ -361,35 +365,9 @@ class Trainer:
     def _row(self, st: es.ESState, c: Counters, evaluated: Evaluated | None, steps: int,
              seconds: float, told: es.Tell | None = None, info: es.UpdateInfo | None = None,
              cap: int | None = None) -> dict[str, Any]:
-        """The progress.csv row of the state after `st.iteration` updates; row 0 (θ₀'s
-        evaluation) has no `told` and no `info`."""
-        values: dict[str, Any] = {
-            "iteration": st.iteration,
-            "timesteps": c.timesteps,
-            "frames": c.timesteps * self.spec.env.frames_per_step,
-            "episodes": c.episodes,
-            "time_s": round(self._elapsed(), 3),
-            "theta_norm": float(np.linalg.norm(st.theta_d)),
-            "obs_count": st.obstat.count,
-            "steps_per_s": round(steps / max(seconds, 1e-9), 1),
-        }
-        if told is not None and info is not None:
-            r = told.returns_n2
-            finite = r[np.isfinite(r)]
-            values.update({
-                "return_mean": float(finite.mean()) if finite.size else None,
-                "return_std": float(finite.std()) if finite.size else None,
-                "return_max": float(finite.max()) if finite.size else None,
-                "return_min": float(finite.min()) if finite.size else None,
-                "episode_len_mean": float(told.lengths_n2.mean()),
-                "episode_cap": cap,
-                "grad_norm": info.grad_norm,
-                "update_ratio": info.update_ratio,
-                "dropped_pairs": info.dropped_pairs,
-            })
-        if evaluated is not None:
-            values.update(evaluated.columns())
-        return new_row(**values)
+        return progress_row(st, c, self.spec.env.frames_per_step, round(self._elapsed(), 3),
+                            round(steps / max(seconds, 1e-9), 1), told, info, cap,
+                            None if evaluated is None else evaluated.columns())
 
     def _checkpoint_if_due(self) -> None:
         if self.state.iteration % self.spec.checkpoint.every == 0:

@@ -39,7 +39,7 @@ def _quadratic_gradient_cosine(shaping: str, n: int, dim: int = 20) -> float:
         return -np.sum((x - target) ** 2, axis=-1)
 
     returns_n2 = np.stack([f(theta + sigma * eps_nd), f(theta - sigma * eps_nd)], axis=1)
-    fit_n2 = es.shape_fitness(returns_n2, shaping)
+    fit_n2 = es.FITNESS_SHAPINGS[shaping](returns_n2)
     g = es.estimate_gradient(fit_n2[:, 0] - fit_n2[:, 1], idx_n, noise, dim)
     exact = -2 * (theta - target)
     return float(g @ exact / np.linalg.norm(g) / np.linalg.norm(exact))
@@ -71,7 +71,7 @@ def test_tell_steps_towards_better_perturbation():
     spec = ESSpec(population=1, l2_coeff=0.0, noise_table_size=1000, episode_cap="adaptive")
     state = es.ESState.initial(np.zeros(4, np.float32), 3)
     asked = es.Ask(0, np.array([10]), np.zeros((1, 2), int), np.zeros((1, 2), bool), None)
-    new, info = es.tell(state, asked, _told([[1.0, 0.0]]), spec, noise)
+    new, info = es.Strategy.of(spec, 0, noise).tell(state, asked, _told([[1.0, 0.0]]))
     # +ε scored higher, so θ moves along +ε: each coordinate by lr in the direction of sign(ε)
     np.testing.assert_allclose(new.theta_d, 0.01 * np.sign(noise.get(10, 4)), rtol=1e-3)
     assert new.iteration == 1 and new.opt.t == 1 and info.dropped_pairs == 0
@@ -83,10 +83,10 @@ def test_tell_drops_non_finite_pairs_and_keeps_theta_finite():
     spec = ESSpec(population=3, noise_table_size=1000)
     state = es.ESState.initial(np.ones(4, np.float32), 3)
     asked = es.Ask(0, np.array([1, 2, 3]), np.zeros((3, 2), int), np.zeros((3, 2), bool), None)
-    new, info = es.tell(state, asked, _told([[np.nan, 1.0], [2.0, 1.0], [np.inf, 0.0]]), spec,
-                        noise)
+    strategy = es.Strategy.of(spec, 0, noise)
+    new, info = strategy.tell(state, asked, _told([[np.nan, 1.0], [2.0, 1.0], [np.inf, 0.0]]))
     assert info.dropped_pairs == 2 and np.isfinite(new.theta_d).all()
-    allbad, info = es.tell(state, asked, _told([[np.nan, 1.0]] * 3), spec, noise)
+    allbad, info = strategy.tell(state, asked, _told([[np.nan, 1.0]] * 3))
     assert info.dropped_pairs == 3 and np.array_equal(allbad.theta_d, state.theta_d)
 
 
@@ -94,20 +94,20 @@ def test_ask_is_a_function_of_seed_and_iteration():
     noise = NoiseTable.local(seed=0, size=10_000)
     spec = ESSpec(population=50, noise_table_size=10_000, obs_norm_prob=0.2)
     state = es.ESState.initial(np.zeros(100, np.float32), 3)
-    a, b = es.ask(state, spec, 5, noise), es.ask(state, spec, 5, noise)
+    a, b = es.Strategy.of(spec, 5, noise).ask(state), es.Strategy.of(spec, 5, noise).ask(state)
     assert np.array_equal(a.noise_idx_n, b.noise_idx_n)
     assert np.array_equal(a.env_seed_n2, b.env_seed_n2)
     assert np.array_equal(a.obs_flag_n2, b.obs_flag_n2)
     assert a.noise_idx_n.max() <= 10_000 - 100 and a.noise_idx_n.min() >= 0
     assert 0 < a.obs_flag_n2.sum() < 100
-    other = es.ask(state, spec, 6, noise)
+    other = es.Strategy.of(spec, 6, noise).ask(state)
     assert not np.array_equal(a.noise_idx_n, other.noise_idx_n)
 
 
 def _ask(**es_keys) -> es.Ask:
     noise = NoiseTable.local(seed=0, size=10_000)
     spec = ESSpec(noise_table_size=10_000, **es_keys)
-    return es.ask(es.ESState.initial(np.zeros(100, np.float32), 3), spec, 7, noise)
+    return es.Strategy.of(spec, 7, noise).ask(es.ESState.initial(np.zeros(100, np.float32), 3))
 
 
 def test_independent_pair_seeds_differ_and_shared_ones_are_equal():
@@ -152,12 +152,12 @@ def _cap_after(spec: ESSpec, lengths_per_iteration) -> list[int | None]:
     state = es.ESState.initial(np.zeros(4, np.float32), 3)
     caps = []
     for lengths in lengths_per_iteration:
-        asked = es.ask(state, spec, 0, noise)
+        asked = es.Strategy.of(spec, 0, noise).ask(state)
         caps.append(asked.max_steps)
         n = spec.population
         told = es.Tell(np.zeros((n, 2)), np.asarray(lengths).reshape(n, 2), np.zeros(3),
                        np.zeros(3), 0.0)
-        state, _ = es.tell(state, asked, told, spec, noise)
+        state, _ = es.Strategy.of(spec, 0, noise).tell(state, asked, told)
     return caps
 
 
