@@ -1,4 +1,5 @@
-"""Shared fixtures: small real jobs, a reporter that records rows, run directories in tmp."""
+"""Shared fixtures and helpers: small real jobs (`small_spec`, `tiny_job_text`, `TINY_PONG`), a
+reporter that records rows, `latest_theta` of a run, run directories in tmp."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from escli.spec import JobSpec, validate
@@ -80,3 +82,19 @@ def tiny_job_text(budget: str = "timesteps = 300", workers: int = 1, extra: str 
     return (f'name = "tiny"\n[env]\nid = "InvertedPendulum-v5"\n[es]\npopulation = 4\n'
             f'noise_table_size = 1048576\n[budget]\n{budget}\n[workers]\ncount = {workers}\n'
             f"{extra}")
+
+
+# `es train jobs/pong.toml` shrunk to seconds: 2 pairs, 100-step episodes, 2 updates, one
+# evaluation episode, a 16-frame VBN batch, a small noise table, 2 workers
+TINY_PONG = ["--set", "es.population=2", "--set", "es.episode_cap=100",
+             "--set", "budget.iterations=2", "--set", "eval.every=2", "--set", "eval.episodes=1",
+             "--set", "policy.vbn_batch=16", "--set", "policy.vbn_ref_prob=0.5",
+             "--set", "es.noise_table_size=1000000", "--workers", "2"]
+
+
+def latest_theta(run_dir) -> np.ndarray:
+    """θ of a run directory's newest valid checkpoint."""
+    from escli.checkpoint import CheckpointStore
+
+    return CheckpointStore(Path(run_dir) / "checkpoints", keep=1).latest().state.theta_d
+

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ES
+from conftest import ES, TINY_PONG
 
-from escli.envs import collect_reference_batch, make_env
+from escli.envs import ATARI_MAX_FRAMES, collect_reference_batch, make_env, make_rollout_env
 from escli.policies import make_head
 from escli.policies.cnn import CNNPolicy, _Layer, im2col
 from escli.spec import EnvSpec, PolicySpec
@@ -172,12 +172,8 @@ def test_vbn_makes_a_random_network_take_more_distinct_actions():
 
 @pytest.mark.slow
 def test_a_few_pong_iterations_then_evaluate(tmp_path):
-    tiny = ["--set", "es.population=2", "--set", "es.episode_cap=100",
-            "--set", "budget.iterations=2", "--set", "eval.every=2", "--set", "eval.episodes=1",
-            "--set", "policy.vbn_batch=16", "--set", "policy.vbn_ref_prob=0.5",
-            "--set", "es.noise_table_size=1000000", "--workers", "2"]
     r = subprocess.run([*ES, "train", REPO / "jobs" / "pong.toml", "--out", tmp_path, "--quiet",
-                        *tiny], capture_output=True, text=True, timeout=300)
+                        *TINY_PONG], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     run = tmp_path / "pong" / "seed-0"
     rows = (run / "progress.csv").read_text().splitlines()
@@ -187,7 +183,25 @@ def test_a_few_pong_iterations_then_evaluate(tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    assert out["episodes"] == 1 and -21 <= out["return_mean"] <= 21
+    assert out["episodes"] == 1
+    # the same θ and reset seed, replayed through gymnasium's own wrapper stack (not the
+    # direct ALE path es evaluate takes), scores the same points over the same steps
+    from escli.evaluate import find_checkpoint
+    from escli.policies import make_policy
+    from escli.rollouts import rollout
+    from escli.spec import from_toml
+
+    ckpt = find_checkpoint(run)
+    env_spec = from_toml(ckpt.spec_toml, "checkpoint").env.model_copy(update={"direct": False})
+    env, limit = make_rollout_env(env_spec)
+    policy = make_policy(from_toml(ckpt.spec_toml, "checkpoint").policy, env.observation_space,
+                         env.action_space, ckpt.reference_batch)
+    policy.bind(np.array(ckpt.state.theta_d, np.float32))
+    seed = int(np.random.default_rng(0).integers(0, 2**31 - 1, 1)[0])  # es evaluate --seed 0
+    episode = rollout(env, policy, seed=seed, max_steps=limit)
+    assert (episode.ret, episode.length) == (out["return_mean"], out["lengths"][0])
+    # the game ended by its own rules (before the 108,000-frame limit), with a whole score
+    assert out["lengths"][0] < ATARI_MAX_FRAMES // 4 and out["return_mean"] == int(out["return_mean"])
     assert out["frames"] == [4 * n for n in out["lengths"]]
     assert set(out) >= {"return_min", "return_max", "return_std"}
     assert json.loads((run / "evaluation.json").read_text())["returns"] == out["returns"]

@@ -34,8 +34,23 @@ def test_fast_path_gives_the_returns_of_plain_gymnasium(env_id):
 
 
 def test_wrappers_that_change_observations_are_kept():
-    env, limit = make_rollout_env(EnvSpec(id="ALE/Pong-v5"))
-    assert env.observation_space.shape == (4, 84, 84) and limit is None
+    """On the gymnasium path (`direct = false`; the direct one copies the stack's spaces) the
+    rollout env is the Atari stack itself: its observations are 4 stacked 84×84 frames in
+    [0, 1], not the ALE's 210×160 colour screens."""
+    from gymnasium.wrappers import AtariPreprocessing, FrameStackObservation
+
+    env, limit = make_rollout_env(EnvSpec(id="ALE/Pong-v5", direct=False))
+    assert isinstance(env, FrameStackObservation) and limit is None
+    assert any(isinstance(w, AtariPreprocessing) for w in _chain(env))
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(0)
+    assert np.shape(obs) == (4, 84, 84) and np.min(obs) >= 0.0 and np.max(obs) <= 1.0
+
+
+def _chain(env):
+    while hasattr(env, "env"):
+        yield env
+        env = env.env
 
 
 def test_module_prefixed_ids_import_the_module():

@@ -62,7 +62,8 @@ def fingerprint(job: dict, out: Path) -> dict[str, str]:
     """Train `job` into `out`; SHA-256 of the final θ and of progress.csv minus time columns."""
     import csv
 
-    from escli.checkpoint import CheckpointStore
+    from conftest import latest_theta
+
     from escli.runlog import TIME_COLUMNS
     from escli.spec import validate
     from escli.train import run_dir_for, start_run
@@ -76,7 +77,7 @@ def fingerprint(job: dict, out: Path) -> dict[str, str]:
     spec = validate(job, "golden job")
     start_run(spec, out, Quiet())
     run_dir = run_dir_for(spec, out)
-    theta_d = CheckpointStore(run_dir / "checkpoints", 1).latest().state.theta_d
+    theta_d = latest_theta(run_dir)
     with open(run_dir / "progress.csv", newline="", encoding="utf-8") as f:
         rows = [{k: v for k, v in r.items() if k not in TIME_COLUMNS} for r in csv.DictReader(f)]
     return {"theta_sha256": hashlib.sha256(theta_d.tobytes()).hexdigest(),

@@ -37,8 +37,8 @@ def _same_episode(reference, direct, seed, act):
         o1, r1, term1, trunc1, _ = reference.step(a)
         o2, r2, term2, trunc2, _ = direct.step(a)
         assert np.array_equal(o1, o2), (seed, t)
-        assert r1 == r2 and type(r1) is type(r2) or float(r1) == float(r2), (seed, t, r1, r2)
-        assert np.float64(r1).tobytes() == np.float64(r2).tobytes(), (seed, t)
+        assert type(r1) is type(r2), (seed, t, type(r1), type(r2))  # np.float64, or int
+        assert np.float64(r1).tobytes() == np.float64(r2).tobytes(), (seed, t)  # the same bits
         assert (term1, trunc1) == (term2, trunc2), (seed, t)
         if term1:
             return t + 1

@@ -7,11 +7,10 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import ES, RecordingReporter, small_spec, tiny_job_text
+from conftest import ES, RecordingReporter, latest_theta, small_spec, tiny_job_text
 
 ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip install 'escli[ray]')")
 
-from escli.checkpoint import CheckpointStore  # noqa: E402
 from escli.spec import override  # noqa: E402
 from escli.train import resume_run, run_dir_for, start_run  # noqa: E402
 
@@ -21,7 +20,7 @@ TINY = tiny_job_text(budget="timesteps = 0\niterations = 2", workers=2)
 
 
 def theta(spec, out: Path):
-    return CheckpointStore(run_dir_for(spec, out) / "checkpoints", 1).latest().state.theta_d
+    return latest_theta(run_dir_for(spec, out))
 
 
 def test_cli_starts_its_own_local_ray_instance(tmp_path):
@@ -104,8 +103,15 @@ def test_resume_moves_between_backends(tmp_path, cluster):
 
 
 def test_cli_joins_an_existing_cluster(tmp_path, cluster):
+    """The `es train` process is a driver of *this* cluster (its GCS job table names its pid):
+    with `--address` ignored it would start a Ray instance of its own and not appear there."""
+    import ray._private.state as ray_state
+
     job = tmp_path / "tiny.toml"
     job.write_text(TINY)
-    r = subprocess.run([*ES, "train", job, "--backend", "ray", "--address", cluster, "--out",
-                        tmp_path, "--quiet"], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr[-3000:]
+    p = subprocess.Popen([*ES, "train", job, "--backend", "ray", "--address", cluster, "--out",
+                          tmp_path, "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    _, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err[-3000:]
+    assert [j for j in ray_state.jobs() if j["DriverPid"] == p.pid], ray_state.jobs()

@@ -6,12 +6,11 @@ import threading
 from pathlib import Path
 
 import pytest
-from conftest import RecordingReporter, small_spec
+from conftest import RecordingReporter, latest_theta, small_spec
 
 ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip install 'escli[ray]')")
 from ray.cluster_utils import Cluster  # noqa: E402
 
-from escli.checkpoint import CheckpointStore  # noqa: E402
 from escli.spec import override  # noqa: E402
 from escli.train import run_dir_for, start_run  # noqa: E402
 
@@ -19,7 +18,7 @@ pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
 
 def theta(spec, out: Path):
-    return CheckpointStore(run_dir_for(spec, out) / "checkpoints", 1).latest().state.theta_d
+    return latest_theta(run_dir_for(spec, out))
 
 
 class NodeLeaves(RecordingReporter):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ES, RecordingReporter, small_spec
+from conftest import ES, RecordingReporter, latest_theta, small_spec
 
 from escli import checkpoint
 from escli.checkpoint import CheckpointStore
@@ -69,10 +69,6 @@ def worker_pids(pid: int) -> list[int]:
             if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()]
 
 
-def final_theta(run_dir: Path) -> np.ndarray:
-    return CheckpointStore(run_dir / "checkpoints", keep=1).latest().state.theta_d
-
-
 def undisturbed_theta(tmp_path: Path, env_id="Hopper-v5", iterations=10) -> np.ndarray:
     """The same job in-process on the serial backend (θ is the same for any backend)."""
     spec = small_spec(name="robust", env={"id": env_id},
@@ -80,7 +76,7 @@ def undisturbed_theta(tmp_path: Path, env_id="Hopper-v5", iterations=10) -> np.n
                       budget={"iterations": iterations}, workers={"backend": "serial"},
                       eval={"every": 3, "episodes": 2}, checkpoint={"every": 3})
     start_run(spec, tmp_path / "reference", RecordingReporter())
-    return final_theta(run_dir_for(spec, tmp_path / "reference"))
+    return latest_theta(run_dir_for(spec, tmp_path / "reference"))
 
 
 def test_killed_worker_is_replaced_and_the_result_is_unchanged(tmp_path):
@@ -92,7 +88,7 @@ def test_killed_worker_is_replaced_and_the_result_is_unchanged(tmp_path):
     assert p.returncode == 0, (out, err)
     assert f"rollout worker {victim} lost" in err and "restarted" in err
     run = tmp_path / "out" / "robust" / "seed-0"
-    assert final_theta(run).tobytes() == undisturbed_theta(tmp_path, iterations=12).tobytes()
+    assert latest_theta(run).tobytes() == undisturbed_theta(tmp_path, iterations=12).tobytes()
 
 
 def test_an_env_that_always_crashes_stops_the_run_with_a_checkpoint(tmp_path):
@@ -176,7 +172,7 @@ def test_resume_falls_back_past_a_corrupt_checkpoint(tmp_path):
                        timeout=120)
     assert r.returncode == 0, r.stderr
     assert "skipping bad checkpoint" in r.stderr and newest.name in r.stderr
-    assert final_theta(run).tobytes() == undisturbed_theta(tmp_path).tobytes()
+    assert latest_theta(run).tobytes() == undisturbed_theta(tmp_path).tobytes()
 
 
 def test_evaluate_refuses_a_checkpoint_that_does_not_fit_its_spec(tmp_path, reporter):
@@ -219,4 +215,4 @@ def test_disk_full_during_a_checkpoint_keeps_the_previous_one(tmp_path, reporter
     from escli.train import resume_run
     resume_run(run, RecordingReporter())
     start_run(spec, tmp_path / "clean", RecordingReporter())
-    assert final_theta(run).tobytes() == final_theta(run_dir_for(spec, tmp_path / "clean")).tobytes()
+    assert latest_theta(run).tobytes() == latest_theta(run_dir_for(spec, tmp_path / "clean")).tobytes()

@@ -9,7 +9,7 @@ from pathlib import Path
 import imageio.v2 as imageio2
 import imageio.v3 as iio
 import pytest
-from conftest import ES, tiny_job_text
+from conftest import ES, TINY_PONG, tiny_job_text
 
 from escli import video
 from escli.errors import UsageError
@@ -49,11 +49,7 @@ def pendulum_run(tmp_path_factory):
 def pong_run(tmp_path_factory):
     """A tiny Pong run, as tests/test_atari.py::test_a_few_pong_iterations_then_evaluate."""
     root = tmp_path_factory.mktemp("pong")
-    tiny = ["--set", "es.population=2", "--set", "es.episode_cap=100",
-            "--set", "budget.iterations=2", "--set", "eval.every=2", "--set", "eval.episodes=1",
-            "--set", "policy.vbn_batch=16", "--set", "policy.vbn_ref_prob=0.5",
-            "--set", "es.noise_table_size=1000000", "--workers", "2"]
-    r = es("train", REPO / "jobs" / "pong.toml", "--out", root, "--quiet", *tiny)
+    r = es("train", REPO / "jobs" / "pong.toml", "--out", root, "--quiet", *TINY_PONG)
     assert r.returncode == 0, r.stderr
     return root / "pong" / "seed-0"
 
