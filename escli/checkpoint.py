@@ -43,7 +43,7 @@ class Checkpoint:
     spec_toml: str
     path: Path
     policy_arrays: dict[str, np.ndarray]  # e.g. the VBN reference batch
-    software: dict[str, Any] = None  # versions that determine θ and the machine (`software()`)
+    software: dict[str, Any] | None = None  # versions that determine θ and the machine (`software()`)
 
     @property
     def reference_batch(self) -> np.ndarray | None:

@@ -162,7 +162,7 @@ def centered_ranks(x: np.ndarray) -> np.ndarray:
     appearance (the paper's code did the same).
     """
     flat = x.ravel()
-    ranks = np.empty(flat.size, dtype=np.float32)
+    ranks: np.ndarray = np.empty(flat.size, dtype=np.float32)
     ranks[flat.argsort(kind="stable")] = np.arange(flat.size, dtype=np.float32)
     if flat.size > 1:
         ranks = ranks / (flat.size - 1) - 0.5
@@ -270,7 +270,8 @@ def _tell(state: ESState, asked: Ask, told: Tell, strategy: Strategy) -> tuple[E
     loss_grad_d = -g_d + es.l2_coeff * state.theta_d
     delta_d, opt = strategy.step(state.opt, loss_grad_d)
     theta_d = (state.theta_d + delta_d).astype(np.float32)
-    ratio = float(np.linalg.norm(delta_d) / max(np.linalg.norm(state.theta_d), 1e-12))
+    norm = np.linalg.norm(state.theta_d)  # max(norm, 1e-12), spelled out for the type checker
+    ratio = float(np.linalg.norm(delta_d) / (1e-12 if norm < 1e-12 else norm))
     info = UpdateInfo(float(np.linalg.norm(g_d)), ratio, dropped)
     return _replace(state, obstat, cap, theta_d, opt), info
 
@@ -287,6 +288,7 @@ def _next_cap(lengths_n2: np.ndarray, es: ESSpec, current: int | None) -> int | 
     if es.episode_cap == "adaptive":
         return max(1, int(2.0 * lengths_n2.mean()))
     if es.episode_cap == "grow" and (lengths_n2 == current).mean() >= es.cap_threshold:
+        assert current is not None  # `grow` always has a cap (cap_initial first)
         return int(es.cap_ratio * current)
     return current if es.episode_cap == "grow" else None
 

@@ -44,7 +44,7 @@ def cache_dir() -> Path:
 
 
 def _crc(table_k: np.ndarray) -> int:
-    return zlib.crc32(memoryview(table_k).cast("B"))
+    return zlib.crc32(table_k.data.cast("B"))  # the array's own buffer, no copy
 
 
 class NoiseTable:

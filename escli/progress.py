@@ -6,7 +6,14 @@ from typing import Any
 
 from rich.console import Console, Group
 from rich.live import Live
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    Progress,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
 
 from escli.runlog import Counters, RunInfo, Summary
@@ -87,7 +94,7 @@ class LiveReporter(_Base):
         self.table = Table.grid(padding=(0, 2))
         self.live = Live(Group(self.bar, self.table), console=self.console,
                          refresh_per_second=4, transient=False)
-        self.task = None
+        self.task: TaskID | None = None
 
     def start(self, info: RunInfo) -> None:
         super().start(info)
@@ -98,7 +105,10 @@ class LiveReporter(_Base):
 
     def iteration(self, row: dict[str, Any], counters: Counters) -> None:
         c = counters
-        self.bar.update(self.task, completed=min(float(row[self.key]), self.bar.tasks[0].total))
+        assert self.task is not None  # start() came first
+        total = self.bar.tasks[0].total
+        assert total is not None  # _budget always gives one
+        self.bar.update(self.task, completed=min(float(row[self.key]), total))
         t = Table.grid(padding=(0, 2))
         for _ in range(4):
             t.add_column()

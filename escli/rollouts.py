@@ -72,7 +72,7 @@ def rollout(
             action = np.clip(action + action_noise_std * noise_rng.standard_normal(action.shape),
                              policy.head.low_a, policy.head.high_a)
         obs, reward, terminated, truncated, _ = step(action)
-        ret += reward
+        ret += reward  # type: ignore[operator]  # SupportsFloat: a float or np.float64 here
         t += 1
         if terminated or truncated:
             break

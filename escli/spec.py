@@ -261,7 +261,7 @@ class JobSpec(_Table):
                                        "written and how many are kept")
 
 
-def load_spec(path: Path, overrides: list[str] = ()) -> JobSpec:
+def load_spec(path: Path, overrides: Sequence[str] = ()) -> JobSpec:
     """Read, override and validate a job file; every failure is a one-line `SpecError`."""
     path = Path(path)
     if not path.is_file():
@@ -295,7 +295,7 @@ _MISSING_HINTS = {
 }
 
 
-def _describe(err: dict[str, Any]) -> str:
+def _describe(err: Mapping[str, Any]) -> str:
     # drop pydantic's union-member tags (`str`, `literal[...]`) so the location is a TOML key
     loc = [str(p) for p in err["loc"] if not (isinstance(p, str) and (p in _UNION_TAGS or "[" in p))]
     key = ".".join(loc)

@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -82,7 +83,7 @@ def start_runs(spec: JobSpec, seeds: list[int], out_root: Path, reporter_for,
 
 def resume_run(run_dir: Path, reporter: Reporter, timesteps: int | None = None,
                iterations: int | None = None, workers: int | None = None,
-               overrides: list[str] = (), accept_changes: bool = False) -> Summary:
+               overrides: Sequence[str] = (), accept_changes: bool = False) -> Summary:
     """Continue `run_dir` from its newest valid checkpoint, optionally with a new budget or
     `--set`-style `overrides` (e.g. another backend), which are written to its job.toml.
 
@@ -267,7 +268,7 @@ class Trainer:
                 self._stop(type(e)(f"{e}; stopped after iteration {self.state.iteration}, "
                                    f"checkpoint written; `es resume {self.run_dir}` continues"))
             self.checkpoint()
-        summary = Summary(self.run_dir, self.state.iteration, self.counters, reason)
+        summary = Summary(self.run_dir, self.state.iteration, self.counters, reason or "")
         self.reporter.finish(summary)
         return summary
 

@@ -14,6 +14,7 @@ from conftest import ES, TINY_PONG, tiny_job_text
 from escli import video
 from escli.errors import UsageError
 from escli.evaluate import evaluate
+from escli.video import gl, writers  # noqa: F401  (video.gl, video.writers below)
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = tiny_job_text(extra="[eval]\nevery = 2\nepisodes = 2\n[checkpoint]\nevery = 2\n")
@@ -173,10 +174,11 @@ def test_a_mujoco_gl_that_cannot_render_is_a_usage_error(tmp_path, pendulum_run)
 def test_gl_backend_falls_back_to_osmesa_then_names_the_fix(monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", "unset below, restored after the test")
     monkeypatch.delenv("MUJOCO_GL")
-    monkeypatch.setattr(video, "_gl_errors", {"egl": "no EGL display", "osmesa": None})
+    monkeypatch.setattr(video.gl.PROBES, "errors", {"egl": "no EGL display", "osmesa": None})
     assert video.choose_mujoco_gl() == "osmesa" and os.environ["MUJOCO_GL"] == "osmesa"
     monkeypatch.delenv("MUJOCO_GL")
-    monkeypatch.setattr(video, "_gl_errors", {"egl": "no EGL display", "osmesa": "no libOSMesa"})
+    monkeypatch.setattr(video.gl.PROBES, "errors",
+                        {"egl": "no EGL display", "osmesa": "no libOSMesa"})
     with pytest.raises(UsageError, match="libegl1 and libgl1-mesa-dri .* libosmesa6"):
         video.choose_mujoco_gl()
     assert "MUJOCO_GL" not in os.environ
@@ -191,7 +193,7 @@ def test_a_failure_mid_render_leaves_no_file(tmp_path, pendulum_run, monkeypatch
         if len(calls) == 5:
             raise failure
 
-    monkeypatch.setattr(video._GifWriter, "add", add)
+    monkeypatch.setattr(video.writers.GifWriter, "add", add)
     recorder = video.Recorder(video.VideoOptions(tmp_path / "v.gif", progress=False))
     with pytest.raises(video.VideoError if isinstance(failure, OSError) else KeyboardInterrupt) as e:
         evaluate(pendulum_run, 3, recorder=recorder)
@@ -202,7 +204,7 @@ def test_a_failure_mid_render_leaves_no_file(tmp_path, pendulum_run, monkeypatch
 
 @pytest.mark.slow
 def test_report_videos_beside_the_curves(tmp_path, pendulum_run):
-    from escli import report
+    from escli.report import videos
 
     results = tmp_path / "results"
     shutil.copytree(pendulum_run, results / "tiny" / "seed-0")
@@ -210,7 +212,7 @@ def test_report_videos_beside_the_curves(tmp_path, pendulum_run):
     assert r.returncode == 0, r.stderr
     gif = results / "report" / "figures" / "tiny-InvertedPendulum-v5.gif"
     frames = iio.imread(gif, index=None)
-    assert 1 <= len(frames) <= report.VIDEO_STEPS and frames.shape[1:] == (360, 480, 3)
+    assert 1 <= len(frames) <= videos.VIDEO_STEPS and frames.shape[1:] == (360, 480, 3)
     index = (results / "report" / "index.md").read_text()
     line = next(x for x in index.splitlines() if "tiny-InvertedPendulum-v5.png" in x)
     assert "(figures/tiny-InvertedPendulum-v5.gif " in line and "seed 0" in line

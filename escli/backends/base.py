@@ -12,11 +12,11 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from multiprocessing import shared_memory
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from escli.backends.scheduler import Scheduler, TaskBatch
+from escli.backends.scheduler import TaskBatch
 from escli.envs import make_rollout_env
 from escli.es import ANTITHETIC, Ask, Tell, feeds_statistics, scale_noise
 from escli.noise import NoiseTable, attach_shm
@@ -173,6 +173,16 @@ def _min(a: int | None, b: int | None) -> int | None:
     return b if a is None else a if b is None else min(a, b)
 
 
+class TaskRunner(Protocol):
+    """What a backend hands its tasks to: `scheduler.Scheduler`, or the serial backend's
+    in-order loop. Results come back in task order."""
+
+    busy_s: float  # seconds workers spent on tasks, summed
+    notices: list[str]  # warnings for the loop (lost workers), drained by `drain_notices`
+
+    def execute(self, tasks: list) -> list: ...
+
+
 class Backend(ABC):
     """Runs the episodes of one iteration. Subclasses set `params`, `noise`, `workers` and a
     `scheduler` (anything with `execute(tasks)`, `busy_s` and `notices`), and may override
@@ -181,7 +191,7 @@ class Backend(ABC):
     params: ParamBlock
     noise: NoiseTable
     workers: int
-    scheduler: Scheduler
+    scheduler: TaskRunner
 
     @property
     def busy_s(self) -> float:
@@ -198,7 +208,7 @@ class Backend(ABC):
         obs_dim = self.params.obs_dim
         obs_sum_o, obs_sumsq_o, count = np.zeros(obs_dim), np.zeros(obs_dim), 0.0
         for r in out:  # in pair order, so the float sums are the same for any worker count
-            if r.obs_sum_o is not None:
+            if r.obs_sum_o is not None and r.obs_sumsq_o is not None:
                 obs_sum_o, obs_sumsq_o = obs_sum_o + r.obs_sum_o, obs_sumsq_o + r.obs_sumsq_o
                 count += r.obs_count
         return Tell(

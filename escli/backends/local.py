@@ -17,7 +17,8 @@ import os
 import signal
 import time
 import traceback
-from multiprocessing.connection import wait
+from multiprocessing.connection import Connection, wait
+from typing import Any
 
 from escli.backends.base import ONE_THREAD, Backend, ParamBlock, RolloutConfig, RolloutWorker
 from escli.backends.scheduler import Answer, Loss, Scheduler
@@ -71,6 +72,7 @@ class _Proc:
     """A worker process and its pipe."""
 
     def __init__(self, ctx, args: tuple):
+        self.conn: Connection
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(target=_worker_main, args=(*args, child), daemon=True)
         with _one_blas_thread():
@@ -108,7 +110,7 @@ class _Pipes:
         return None  # answers come back in order on the pipe
 
     def wait(self, timeout: float | None) -> list[Answer | Loss]:
-        by_handle = {p.conn: s for s, p in enumerate(self.procs)}
+        by_handle: dict[Any, int] = {p.conn: s for s, p in enumerate(self.procs)}  # conn, sentinel
         by_handle.update({p.process.sentinel: s for s, p in enumerate(self.procs)})
         events: list[Answer | Loss] = []
         for handle in wait(list(by_handle), timeout=timeout):
@@ -161,6 +163,7 @@ class LocalBackend(Backend):
         self.workers = workers
         self.noise = cfg.noise_table(shared=True)
         self.params = ParamBlock.create_shared(dim, obs_dim)
+        assert self.params.shm is not None  # create_shared made one
         self._pipes = None
         try:
             self._pipes = _Pipes(mp.get_context("spawn"),

@@ -76,7 +76,7 @@ class Transport(Protocol):
 
 
 class _Held(NamedTuple):
-    index: int  # position in the task list
+    position: int  # in the task list
     task: Any
     handle: Any
 
@@ -123,7 +123,7 @@ class Scheduler:
                 q = held[event.slot]
                 k = 0 if event.handle is None else next(
                     j for j, h in enumerate(q) if h.handle is event.handle)
-                results[q[k].index] = event.result
+                results[q[k].position] = event.result
                 del q[k]
                 since[event.slot] = time.monotonic()
                 self.busy_s += event.busy_s
@@ -157,7 +157,7 @@ class Scheduler:
     def _lose(self, slot, why, held, since, todo, failures, kill: bool) -> None:
         """Replace the worker in `slot`; its tasks go back to the front of `todo`, each loss
         counted against its task; a task lost more than `task_retries` times stops the run."""
-        lost, who = [(h.index, h.task) for h in held[slot]], self.transport.name(slot)
+        lost, who = [(h.position, h.task) for h in held[slot]], self.transport.name(slot)
         for index, task in lost:
             failures[index] += 1
             if failures[index] > self.task_retries:

@@ -11,7 +11,8 @@ class _InOrder:
     """The scheduler of one in-process worker: no pipelining, nothing to lose."""
 
     def __init__(self, worker: RolloutWorker):
-        self.worker, self.busy_s, self.notices = worker, 0.0, []
+        self.worker, self.busy_s = worker, 0.0
+        self.notices: list[str] = []
 
     def execute(self, tasks: list) -> list:
         t0 = time.perf_counter()

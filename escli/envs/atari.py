@@ -69,7 +69,7 @@ def make_atari(spec: EnvSpec) -> gym.Env:
     env = AtariPreprocessing(env, noop_max=spec.noop_max, frame_skip=spec.frame_skip,
                              screen_size=84, terminal_on_life_loss=False, grayscale_obs=True,
                              scale_obs=True)
-    meanings = env.unwrapped.get_action_meanings()
+    meanings = env.unwrapped.get_action_meanings()  # type: ignore[attr-defined]  # AtariEnv
     if "FIRE" in meanings:
         assert meanings[1] == "FIRE" and len(meanings) >= 3, meanings  # ALE's minimal sets
         env = FireReset(env)

@@ -122,7 +122,8 @@ def collect_reference_batch(env, size: int, prob: float, rng: np.random.Generato
 
     Returns (batch, steps taken). Seeded by `rng`, so the batch is a function of the run seed.
     """
-    kept, steps = [], 0
+    kept: list[np.ndarray] = []
+    steps = 0
     obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
     while len(kept) < size:
         if rng.random() < prob:

@@ -162,11 +162,12 @@ class CNNPolicy:
         """Fix each normalised layer's statistics on the reference batch under the bound θ."""
         if not self.vbn:
             return
+        assert self.reference_batch is not None  # make_policy requires one with vbn
         x, starts = self.reference_batch, range(0, len(self.reference_batch), _VBN_CHUNK)
         first = self.layers[0]
         if self._ref_cols is None:  # the batch is fixed for the run: its patches are too
             self._ref_cols = [im2col(x[i : i + _VBN_CHUNK], first.k, first.s) for i in starts]
-        cols = self._ref_cols
+        cols: list[np.ndarray | None] = list(self._ref_cols)
         for layer in self.layers[:-1]:
             z = np.concatenate([layer.affine(x[i : i + _VBN_CHUNK], c)
                                 for i, c in zip(starts, cols, strict=True)])

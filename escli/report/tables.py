@@ -155,10 +155,11 @@ def table2(groups: Groups, warnings: list[str]) -> list[Table2Row]:
                                 f"`es evaluate --checkpoint {r.run_dir}` to score it")
         if not evaluated:
             continue
+        records = [r.evaluation for r in evaluated if r.evaluation is not None]
         rows.append(Table2Row(
-            name, ref, np.array([r.evaluation["return_mean"] for r in evaluated]),
-            tuple(sorted({r.evaluation["episodes"] for r in evaluated}, key=str)),
-            float(np.mean([r.evaluation["training_frames"] for r in evaluated]))))
+            name, ref, np.array([e["return_mean"] for e in records]),
+            tuple(sorted({e["episodes"] for e in records}, key=str)),
+            float(np.mean([e["training_frames"] for e in records]))))
     return rows
 
 
