@@ -4,22 +4,28 @@ line."""
 
 from __future__ import annotations
 
-import csv
 import sys
 from pathlib import Path
+
+from escli import rundir
+from escli.runlog import ProgressLog
 
 DOCS = Path(__file__).resolve().parent
 
 
 def rows(run: Path) -> list[dict[str, str]]:
     """The run's progress.csv, one dict per iteration."""
-    with open(run / "progress.csv", newline="", encoding="utf-8") as f:
-        return list(csv.DictReader(f))
+    return ProgressLog(rundir.progress_file(run)).rows()
 
 
 def finished(run: Path, budget: int) -> bool:
     """Whether the run has trained for `budget` timesteps."""
-    return (run / "progress.csv").is_file() and int(rows(run)[-1]["timesteps"]) >= budget
+    return rundir.progress_file(run).is_file() and int(rows(run)[-1]["timesteps"]) >= budget
+
+
+def started(run: Path) -> bool:
+    """Whether a run was started there (`es resume` continues it)."""
+    return rundir.job_file(run).is_file()
 
 
 def write_page(name: str, lines: list[str]) -> Path:

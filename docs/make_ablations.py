@@ -14,7 +14,6 @@ so that `es report results` holds the Table 1 runs only).
 
 from __future__ import annotations
 
-import csv
 import os
 import platform
 import subprocess
@@ -22,7 +21,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from _generated import finished, main, rows, write_page
+from _generated import finished, main, rows, started, write_page
+
+from escli import rundir
+from escli.report import paper
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "ablation-runs"
@@ -81,7 +83,7 @@ def command(variant: str, job: str, seed: int) -> list[str]:
 
 
 def run_dir(variant: str, job: str, seed: int) -> Path:
-    return OUT / variant / job / f"seed-{seed}"
+    return rundir.run_dir_for(job, seed, OUT / variant)
 
 
 def run_all() -> None:
@@ -94,10 +96,8 @@ def run_all() -> None:
                 path = run_dir(variant, job, seed)
                 if finished(path, BUDGET):
                     continue
-                if (path / "job.toml").is_file():
-                    args = [ES, "resume", str(path), "--quiet"]
-                else:
-                    args = command(variant, job, seed)
+                args = ([ES, "resume", str(path), "--quiet"] if started(path)
+                        else command(variant, job, seed))
                 print(" ".join(args[1:]), flush=True)
                 subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
 
@@ -110,22 +110,19 @@ def run_shift() -> None:
             for variant in SHIFTS:
                 path = run_dir(variant, job, seed)
                 if not finished(path, SHIFT_BUDGET):
-                    args = ([ES, "resume", str(path), "--quiet"] if (path / "job.toml").is_file()
+                    args = ([ES, "resume", str(path), "--quiet"] if started(path)
                             else shift_command(variant, job, seed))
                     print(" ".join(args[1:]), flush=True)
                     subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
-                if not (path / "evaluation.json").is_file():
+                if not rundir.evaluation_file(path).is_file():
                     args = [ES, "evaluate", "--checkpoint", str(path), "--episodes", "10"]
                     print(" ".join(args[1:]), flush=True)
                     subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
 
 
 def trpo_score(env_id: str, pct: int) -> float:
-    with open(ROOT / "escli" / "report" / "data" / "table3.csv", newline="", encoding="utf-8") as f:
-        for r in csv.DictReader(f):
-            if r["gym_id"] == env_id and int(r["progress_pct"]) == pct:
-                return float(r["trpo_score"])
-    raise KeyError(env_id)
+    """TRPO's score at `pct` % of its training (the paper's Table 3, escli/report/data)."""
+    return next(lv.trpo_score for lv in paper.levels_for(env_id) if lv.progress_pct == pct)
 
 
 def measures(path: Path, env_id: str) -> dict[str, float | None]:

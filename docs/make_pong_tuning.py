@@ -18,7 +18,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from _generated import finished, main, rows, write_page
+from _generated import finished, main, rows, started, write_page
+
+from escli import rundir
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "pong-tuning-runs"
@@ -45,7 +47,7 @@ VARIANTS = {  # name → (what changes, overrides of jobs/pong.toml)
 
 
 def run_dir(variant: str) -> Path:
-    return OUT / variant / "pong" / f"seed-{SEED}"
+    return rundir.run_dir_for("pong", SEED, OUT / variant)
 
 
 def run_all() -> None:
@@ -53,7 +55,7 @@ def run_all() -> None:
         path = run_dir(variant)
         if finished(path, BUDGET):
             continue
-        if (path / "job.toml").is_file():
+        if started(path):
             args = [ES, "resume", str(path), "--quiet"]
         else:
             args = [ES, "train", "jobs/pong.toml", "--seed", str(SEED), "--timesteps",
@@ -89,7 +91,7 @@ def write() -> Path:
              "|---|---|---|---|---|---|---|---|---|"]
     for variant, (what, _) in VARIANTS.items():
         path = run_dir(variant)
-        if not (path / "progress.csv").is_file():
+        if not rundir.progress_file(path).is_file():
             lines.append(f"| {variant} | {what} | — | — | — | — | — | — | — |")
             continue
         progress = rows(path)

@@ -18,8 +18,10 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
+
+from escli import rundir
+from escli.spec import load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 ES = str(Path(sys.executable).with_name("es"))
@@ -28,23 +30,23 @@ SKIPS = (1, 2, 3, 4)
 
 
 def run_dir(k: int, seed: int) -> Path:
-    return OUT / f"pong-fs{k}" / f"seed-{seed}"
+    return rundir.run_dir_for(f"pong-fs{k}", seed, OUT)
 
 
 def cap_at(k: int) -> list[str]:
     """A numeric training cap of jobs/pong.toml counts agent steps at its frame skip: keep the
     same game time (emulator frames) at frame skip `k`."""
-    job = tomllib.loads((ROOT / "jobs" / "pong.toml").read_text(encoding="utf-8"))
-    cap = job["es"].get("episode_cap", "env")
+    job = load_spec(ROOT / "jobs" / "pong.toml")
+    cap = job.es.episode_cap
     if not isinstance(cap, int):
         return []
-    return ["--set", f"es.episode_cap={cap * job['env'].get('frame_skip', 4) // k}"]
+    return ["--set", f"es.episode_cap={cap * job.env.frame_skip // k}"]
 
 
 def run(updates: int, seed: int) -> None:
     for k in SKIPS:
         path = run_dir(k, seed)
-        if (path / "job.toml").is_file():
+        if rundir.job_file(path).is_file():
             args = [ES, "resume", str(path), "--iterations", str(updates), "--quiet"]
         else:
             args = [ES, "train", "jobs/pong.toml", "--seed", str(seed), "--out", str(OUT),

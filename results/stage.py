@@ -1,21 +1,24 @@
-"""Stage the run directories below results/ for a commit, as the project ships them.
+"""Stage run directories for a commit, as the project ships them.
 
-    python results/stage.py
+    python results/stage.py [DIR ...]     # default: results/
 
-For every run (a directory with job.toml): job.toml, progress.csv, evaluation.json and
-checkpoints/best.npz if present, and the newest periodic checkpoint, force-added because
-.gitignore leaves periodic checkpoints out; older periodic checkpoints are removed from the
-index (never from disk). `es resume` needs only the newest one.
+For every run below each DIR (escli.rundir.find_runs: job.toml and progress.csv):
+job.toml, progress.csv, evaluation.json, history.jsonl and checkpoints/best.npz if present,
+and the newest periodic checkpoint, force-added because .gitignore leaves periodic checkpoints
+out; older periodic checkpoints are removed from the index (never from disk). `es resume`
+needs only the newest one. Runs under a `scratch` folder are left alone.
 """
 
 from __future__ import annotations
 
-import re
 import subprocess
+import sys
 from pathlib import Path
 
+from escli import rundir
+from escli.checkpoint import BEST, CheckpointStore
+
 HERE = Path(__file__).resolve().parent
-PERIODIC = re.compile(r"^ckpt-(\d{8})\.npz$")
 
 
 def git(*args: str) -> str:
@@ -23,24 +26,28 @@ def git(*args: str) -> str:
                           text=True).stdout
 
 
-def main() -> None:
-    for job in sorted(HERE.rglob("job.toml")):
-        run = job.parent
-        if "scratch" in run.relative_to(HERE).parts:
+def stage(root: Path) -> None:
+    for run in rundir.find_runs(root):
+        if "scratch" in run.relative_to(root).parts:
             continue
-        files = [run / n for n in ("job.toml", "progress.csv", "evaluation.json")]
-        files.append(run / "checkpoints" / "best.npz")
-        periodic = sorted(p for p in (run / "checkpoints").glob("ckpt-*.npz") if PERIODIC.match(p.name))
-        git("add", "--", *[str(f) for f in files if f.is_file()])
+        ckpts = rundir.checkpoint_dir(run)
+        files = [rundir.job_file(run), rundir.progress_file(run), rundir.evaluation_file(run),
+                 rundir.history_file(run), ckpts / BEST]
+        periodic = CheckpointStore(ckpts, keep=1).periodic()
+        git("add", "-f", "--", *[str(f) for f in files if f.is_file()])
         if periodic:
             git("add", "-f", "--", str(periodic[-1]))
-        tracked = git("ls-files", "--", str(run / "checkpoints")).split()
-        old = [t for t in tracked if PERIODIC.match(Path(t).name)
-               and Path(t).name != (periodic[-1].name if periodic else None)]
+        tracked = git("ls-files", "--", str(ckpts)).split()
+        newest = periodic[-1].name if periodic else None
+        old = [t for t in tracked if Path(t).name.startswith("ckpt-") and Path(t).name != newest]
         if old:
             git("rm", "--cached", "-q", "--", *old)
-        print(f"{run.relative_to(HERE)}: staged"
-              + (f" (newest checkpoint {periodic[-1].name})" if periodic else ""))
+        print(f"{run}: staged" + (f" (newest checkpoint {periodic[-1].name})" if periodic else ""))
+
+
+def main() -> None:
+    for root in [Path(a).resolve() for a in sys.argv[1:]] or [HERE]:
+        stage(root)
 
 
 if __name__ == "__main__":

@@ -15,11 +15,14 @@ once its budget is spent (again if it trained on since). Safe to interrupt and r
 from __future__ import annotations
 
 import argparse
-import csv
+import json
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
+
+from escli import rundir
+from escli.runlog import ProgressLog
+from escli.spec import from_toml, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 ES = str(Path(sys.executable).with_name("es"))
@@ -30,23 +33,26 @@ ORDER += [(job, seed) for seeds in (range(3), range(3, 6)) for seed in seeds
 TABLE2 = ("pong", 0)  # results/table2.py's run (its own budget), shown by `status` too
 
 
+def run_dir(job: str, seed: int, out: Path) -> Path:
+    """Where `jobs/<job>.toml` with `seed` trains below `out` (the layout is escli.rundir's)."""
+    return rundir.run_dir_for(load_spec(ROOT / "jobs" / f"{job}.toml").name, seed, out)
+
+
 def progress(run: Path) -> tuple[int, int]:
     """(timesteps done, budget) of a run directory."""
-    budget = tomllib.loads((run / "job.toml").read_text(encoding="utf-8"))["budget"]["timesteps"]
+    job = rundir.job_file(run)
+    budget = from_toml(job.read_text(encoding="utf-8"), job).budget.timesteps
     return int(_last_row(run).get("timesteps") or 0), budget
 
 
 def _last_row(run: Path) -> dict[str, str]:
-    with open(run / "progress.csv", newline="", encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
+    rows = ProgressLog(rundir.progress_file(run)).rows()
     return rows[-1] if rows else {}
 
 
 def _evaluated(run: Path) -> bool:
     """evaluation.json exists and scores the run's last iteration (not an earlier θ)."""
-    import json
-
-    path = run / "evaluation.json"
+    path = rundir.evaluation_file(run)
     return path.is_file() and (json.loads(path.read_text(encoding="utf-8"))["iteration"]
                                == int(_last_row(run)["iteration"]))
 
@@ -59,11 +65,10 @@ def run_all(out: Path) -> None:
 def advance(job: str, seed: int, out: Path, timesteps: int | None = None) -> Path:
     """Train `jobs/<job>.toml` with `seed` into `out` (`timesteps`: a budget other than the
     job's), or resume it, until its budget is spent; then `es evaluate` it once."""
-    name = tomllib.loads((ROOT / "jobs" / f"{job}.toml").read_text(encoding="utf-8"))["name"]
-    run = out / name / f"seed-{seed}"
-    log = run.parent / f"seed-{seed}.log"
+    run = run_dir(job, seed, out)
+    log = run.with_name(f"{run.name}.log")
     budget = [] if timesteps is None else ["--timesteps", str(timesteps)]
-    if not (run / "job.toml").is_file():
+    if not rundir.job_file(run).is_file():
         args = [ES, "train", f"jobs/{job}.toml", "--seed", str(seed), "--out", str(out),
                 "--quiet", *budget]
     else:
@@ -84,30 +89,30 @@ def advance(job: str, seed: int, out: Path, timesteps: int | None = None) -> Pat
 
 def status(out: Path) -> None:
     for job, seed in [*ORDER, TABLE2]:
-        name = tomllib.loads((ROOT / "jobs" / f"{job}.toml").read_text(encoding="utf-8"))["name"]
-        run = out / name / f"seed-{seed}"
-        if not (run / "progress.csv").is_file():
-            print(f"{name}/seed-{seed}: not started")
+        run = run_dir(job, seed, out)
+        where = run.relative_to(out)
+        if not rundir.progress_file(run).is_file():
+            print(f"{where}: not started")
             continue
         done, budget = progress(run)
-        evaluated = "evaluated" if (run / "evaluation.json").is_file() else "not evaluated"
-        print(f"{name}/seed-{seed}: {done:,} / {budget:,} timesteps ({done / budget:.0%}), "
-              f"{evaluated}")
+        evaluated = "evaluated" if rundir.evaluation_file(run).is_file() else "not evaluated"
+        print(f"{where}: {done:,} / {budget:,} timesteps ({done / budget:.0%}), {evaluated}")
 
 
 def verify(out: Path) -> None:
     """Re-run every recorded evaluation; any return that differs is reported and fails."""
-    import json
-
     from escli.evaluate import evaluate
 
     bad = 0
-    for record in sorted(out.glob("*/seed-*/evaluation.json")):
+    for run in rundir.find_runs(out):
+        record = rundir.evaluation_file(run)
+        if not record.is_file():
+            continue
         saved = json.loads(record.read_text(encoding="utf-8"))
-        got = evaluate(record.parent / saved["checkpoint"], saved["episodes"], saved["seed"])
+        got = evaluate(run / saved["checkpoint"], saved["episodes"], saved["seed"])
         same = got.returns == saved["returns"] and got.lengths == saved["lengths"]
         bad += not same
-        print(f"{record.parent.relative_to(out)}: {'same' if same else 'DIFFERENT'} "
+        print(f"{run.relative_to(out)}: {'same' if same else 'DIFFERENT'} "
               f"({saved['return_mean']:.2f} over {saved['episodes']} episodes)")
     if bad:
         raise SystemExit(f"{bad} runs did not evaluate to their evaluation.json")
