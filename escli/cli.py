@@ -224,6 +224,41 @@ def report(
     typer.echo(f"wrote {len(result.files)} files; start at {result.files[-1]}")
 
 
+@app.command()
+@_handled
+def status(
+    results_dir: Annotated[Path, typer.Argument(
+        help="Directory searched for runs (job.toml + progress.csv).")] = Path("results"),
+    json_: Annotated[bool, typer.Option(
+        "--json", help="Print one JSON list (one object per run) instead of the table.")] = False,
+) -> None:
+    """Every run below a directory: running (its writer is alive), stopped or finished, how far."""
+    from rich.table import Table as RichTable
+
+    from escli.status import bar, count, duration, statuses
+
+    runs = statuses(results_dir, warn=lambda m: _err.print(Text(f"warning: {m}", style="yellow")))
+    if json_:
+        typer.echo(json.dumps([r.as_dict() for r in runs]))
+        return
+    table = RichTable(title=f"{len(runs)} runs below {results_dir}")
+    for column in ("run", "job", "env", "seed", "state", "progress", "timesteps", "last eval",
+                   "best eval", "steps/s", "last write", "ETA"):
+        table.add_column(column, no_wrap=True)
+    colour = {"running": "green", "stopped": "yellow", "finished": "blue"}
+    for r in runs:
+        done = f"{count(r.timesteps)} / {count(r.budget_timesteps)}" if r.budget_timesteps else (
+            f"{count(r.timesteps)} (it. {r.iteration} / {r.budget_iterations})"
+            if r.budget_iterations else count(r.timesteps))
+        table.add_row(str(Path(r.run_dir).relative_to(results_dir)), r.job, r.env_id,
+                      str(r.seed), Text(r.state, style=colour[r.state]), bar(r.fraction), done,
+                      "—" if r.last_eval is None else f"{r.last_eval:.1f}",
+                      "—" if r.best_eval is None else f"{r.best_eval:.1f}",
+                      "—" if r.steps_per_s is None else f"{r.steps_per_s:,.0f}",
+                      f"{duration(r.seconds_since_write)} ago", duration(r.eta_seconds))
+    Console(width=max(Console().width, 200)).print(table)
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"es {__version__}")

@@ -35,6 +35,7 @@ from escli import rundir
 from escli.errors import UsageError
 
 _UNSUPPORTED = (errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL)
+_TRIES = 10  # attempts 50 ms apart before a held lock counts as another writer's
 
 
 def _describe(holder: dict) -> str:
@@ -66,30 +67,46 @@ def _refusal(run_dir: Path, holder: dict | None) -> UsageError:
 def _try_lock(fd: int, run_dir: Path, warn: Callable[[str], None]) -> bool:
     """flock(fd) without waiting: True if held, False if the filesystem has no locks; a
     `UsageError` naming the holder if another process holds it."""
+    for _ in range(_TRIES):
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            time.sleep(0.05)  # a reader's probe (`holder`) lasts microseconds; a writer stays
+        except OSError as e:
+            if e.errno not in _UNSUPPORTED:
+                raise
+            warn(f"{run_dir}: this filesystem does not support file locks ({e.strerror}); "
+                 "continuing without one, so make sure no other es process writes this run")
+            return False
+    raise _refusal(run_dir, _read_holder(fd))
+
+
+def holder(run_dir: Path) -> dict | None:
+    """The live process writing `run_dir` (pid, host, since, command), or None if none is:
+    the lock is tried, never held, so this is how `es status` knows a run is running."""
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        return True
+        fd = os.open(rundir.lock_file(run_dir), os.O_RDONLY)
+    except (FileNotFoundError, NotADirectoryError):
+        return None  # no writer, or one that has just finished
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
     except BlockingIOError:
-        raise _refusal(run_dir, _read_holder(fd)) from None
-    except OSError as e:
-        if e.errno not in _UNSUPPORTED:
-            raise
-        warn(f"{run_dir}: this filesystem does not support file locks ({e.strerror}); "
-             "continuing without one, so make sure no other es process writes this run")
-        return False
+        return _read_holder(fd) or {}
+    except OSError:
+        return None  # no locks on this filesystem: nothing to tell
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
 
 
 def check_unlocked(run_dir: Path) -> None:
     """Refuse (`UsageError`, naming the holder) if a live process holds `run_dir`'s lock."""
-    try:
-        fd = os.open(rundir.lock_file(run_dir), os.O_RDONLY)
-    except (FileNotFoundError, NotADirectoryError):
-        return  # no writer, or one that has just finished
-    try:
-        if _try_lock(fd, run_dir, lambda msg: None):
-            fcntl.flock(fd, fcntl.LOCK_UN)
-    finally:
-        os.close(fd)
+    held = holder(run_dir)
+    if held is not None:
+        raise _refusal(run_dir, held or None)
 
 
 def _open_locked(run_dir: Path, path: Path, warn: Callable[[str], None]) -> tuple[int, bool]:

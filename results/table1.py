@@ -1,7 +1,7 @@
 """Train, continue and evaluate the Table 1 runs: every job and seed, whatever is left.
 
     python results/table1.py run [--out DIR]      # train / resume / evaluate what is missing
-    python results/table1.py status [--out DIR]   # how far each run is (Table 2's too)
+    python results/table1.py status [--out DIR]   # the plan's runs (escli.status), not started too
     python results/table1.py verify [--out DIR]   # re-evaluate each run: its evaluation.json?
 
 Seeds 0-5 were fixed before any run; the order is the cheap environments first (all six
@@ -23,6 +23,7 @@ from pathlib import Path
 from escli import rundir
 from escli.runlog import ProgressLog
 from escli.spec import from_toml, load_spec
+from escli.status import run_status
 
 ROOT = Path(__file__).resolve().parent.parent
 ES = str(Path(sys.executable).with_name("es"))
@@ -94,9 +95,10 @@ def status(out: Path) -> None:
         if not rundir.progress_file(run).is_file():
             print(f"{where}: not started")
             continue
-        done, budget = progress(run)
+        st = run_status(run)
         evaluated = "evaluated" if rundir.evaluation_file(run).is_file() else "not evaluated"
-        print(f"{where}: {done:,} / {budget:,} timesteps ({done / budget:.0%}), {evaluated}")
+        print(f"{where}: {st.state}, {st.timesteps:,} / {st.budget_timesteps:,} timesteps "
+              f"({st.fraction or 0:.0%}), {evaluated}")
 
 
 def verify(out: Path) -> None:
