@@ -90,6 +90,9 @@ def train(
         "a local instance.")] = None,
     set_: Annotated[list[str] | None, typer.Option(
         "--set", help="Override any spec key, e.g. --set es.sigma=0.05 (repeatable).")] = None,
+    tensorboard: Annotated[bool, typer.Option(
+        "--tensorboard", help="Also write TensorBoard event files into RUN_DIR/tensorboard/ "
+        "(sets `log.tensorboard`; needs the tensorboard extra).")] = False,
     quiet: Annotated[bool, typer.Option(
         "--quiet", help="One plain line per iteration instead of the live display.")] = False,
 ) -> None:
@@ -100,7 +103,8 @@ def train(
     if seed is not None and seeds is not None:
         raise UsageError("--seed and --seeds: give one or the other")
     budget = [f"budget.timesteps={timesteps}"] if timesteps is not None else []
-    spec = load_spec(job, [*(set_ or []), *_backend_overrides(backend, address), *budget])
+    logs = ["log.tensorboard=true"] if tensorboard else []
+    spec = load_spec(job, [*(set_ or []), *_backend_overrides(backend, address), *budget, *logs])
     run_seeds = parse_seeds(seeds) if seeds is not None else [spec.seed if seed is None else seed]
     start_runs(spec, run_seeds, out, lambda: _reporter(quiet), workers=workers)
 
@@ -125,6 +129,9 @@ def resume(
     accept_changes: Annotated[bool, typer.Option(
         "--accept-changes", help="Continue although job.toml or --set changes keys that shape θ "
         "(the change is recorded in history.jsonl and the report marks the run).")] = False,
+    tensorboard: Annotated[bool, typer.Option(
+        "--tensorboard", help="Write TensorBoard event files from now on (sets "
+        "`log.tensorboard`; the events are rebuilt from progress.csv).")] = False,
     quiet: Annotated[bool, typer.Option(
         "--quiet", help="One plain line per iteration instead of the live display.")] = False,
 ) -> None:
@@ -133,7 +140,8 @@ def resume(
 
     with _reporter(quiet) as reporter:
         resume_run(run_dir, reporter, timesteps=timesteps, iterations=iterations, workers=workers,
-                   overrides=[*(set_ or []), *_backend_overrides(backend, address)],
+                   overrides=[*(set_ or []), *_backend_overrides(backend, address),
+                              *(["log.tensorboard=true"] if tensorboard else [])],
                    accept_changes=accept_changes)
 
 

@@ -243,6 +243,14 @@ class CheckpointSpec(_Table):
     keep: int = Field(3, ge=1, description="periodic checkpoints to keep; older ones are deleted")
 
 
+class LogSpec(_Table):
+    """`[log]`: what a run writes besides progress.csv."""
+
+    tensorboard: bool = Field(False, description="also write TensorBoard event files into "
+                              "`RUN_DIR/tensorboard/` (the `tensorboard` extra: `pip install "
+                              "'escli[tensorboard]'`); `es train --tensorboard` sets it")
+
+
 class JobSpec(_Table):
     """A whole job file: the top-level keys, then one table per section."""
 
@@ -259,6 +267,7 @@ class JobSpec(_Table):
     eval: EvalSpec = Field(EvalSpec(), description="when θ is evaluated, and on how many episodes")
     checkpoint: CheckpointSpec = Field(CheckpointSpec(), description="how often checkpoints are "
                                        "written and how many are kept")
+    log: LogSpec = Field(LogSpec(), description="what else a run writes (TensorBoard)")
 
 
 def load_spec(path: Path, overrides: Sequence[str] = ()) -> JobSpec:
@@ -374,7 +383,7 @@ def _check_override_key(parts: list[str], item: str) -> None:
 # What a resumed run may change freely: when it stops, where and how its rollouts run, what is
 # evaluated and kept. None of it shapes θ (docs/architecture.md, Determinism); every other key
 # does, and `es resume` refuses a change to it unless told to accept it.
-FREE_TABLES = ("budget", "workers", "eval", "checkpoint")
+FREE_TABLES = ("budget", "workers", "eval", "checkpoint", "log")
 FREE_KEYS = ("es.noise_cache",)  # the cached table holds the same numbers as a computed one
 
 

@@ -8,6 +8,7 @@ an interrupted and resumed run ends with the same θ as an uninterrupted one.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -37,6 +38,7 @@ from escli.runlog import (
     record_resume,
 )
 from escli.spec import JobSpec, from_toml, override, spec_changes, to_toml
+from escli.tensorboard import TensorBoardLog, check_available
 
 
 def run_dir_for(spec: JobSpec, out_root: Path) -> Path:
@@ -46,6 +48,8 @@ def run_dir_for(spec: JobSpec, out_root: Path) -> Path:
 def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | None = None):
     """Train a new run into `out_root/<name>/seed-<seed>/`; `workers` overrides workers.count."""
     _check_workers(workers)
+    if spec.log.tensorboard:
+        check_available()
     run_dir = check_new_run(spec, out_root)
     policy, cfg, ref_steps, how = _build(spec)
     state = es.ESState.initial(policy.init_theta(es.init_rng(spec.seed)),
@@ -109,6 +113,8 @@ def _resume_locked(run_dir, job, reporter, timesteps, iterations, workers, overr
               if v is not None]
     if overrides or budget:
         spec = override(spec, [*overrides, *budget])
+    if spec.log.tensorboard:
+        check_available()
     store = CheckpointStore(rundir.checkpoint_dir(run_dir), spec.checkpoint.keep)
     ckpt = store.latest(warn=reporter.warn)
     changes = spec_changes(from_toml(ckpt.spec_toml, f"{ckpt.path} (embedded job spec)"), spec)
@@ -249,11 +255,14 @@ class Trainer:
         self._saved_at = state.iteration
         self._clock = time.monotonic() - counters.time_s
         self.signals = StopSignals()
+        # a view of progress.csv, rebuilt from its rows so far (a resume has just cut them back)
+        self.tensorboard = (TensorBoardLog(run_dir, self.log.rows()) if spec.log.tensorboard
+                            else None)
 
     def run(self, initial: bool = False) -> Summary:
         """Iterate until a budget ends; `initial`: first evaluate θ0 (if the spec asks) and
         write the iteration-0 checkpoint."""
-        with self.signals:
+        with self.signals, self._tensorboard_closed():
             try:
                 if initial:
                     self.begin()
@@ -271,6 +280,14 @@ class Trainer:
         summary = Summary(self.run_dir, self.state.iteration, self.counters, reason or "")
         self.reporter.finish(summary)
         return summary
+
+    @contextlib.contextmanager
+    def _tensorboard_closed(self):
+        try:
+            yield
+        finally:
+            if self.tensorboard is not None:
+                self.tensorboard.close()
 
     def begin(self) -> None:
         """Iteration 0: θ0's evaluation as progress.csv row 0 (if `eval.initial`), then the
@@ -336,6 +353,8 @@ class Trainer:
             with write_errors(path, f"iteration {row['iteration']}'s row", "no half row is left"):
                 self.log.append(row)
             self.state, self.counters = state, c
+            if self.tensorboard is not None:
+                self.tensorboard.add(row)
             if evaluated is not None and evaluated.improved:
                 with disk_errors(self.store.directory):
                     self.store.save_best(self.state, self._counters(), self.spec_toml,

@@ -14,7 +14,7 @@ from escli import spec
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "docs" / "make_spec.py"
 MODELS = [spec.EnvSpec, spec.PolicySpec, spec.ESSpec, spec.BudgetSpec, spec.WorkersSpec,
-          spec.EvalSpec, spec.CheckpointSpec, spec.JobSpec]
+          spec.EvalSpec, spec.CheckpointSpec, spec.LogSpec, spec.JobSpec]
 
 
 def _make_spec():
