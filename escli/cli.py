@@ -234,6 +234,40 @@ def report(
 
 @app.command()
 @_handled
+def sweep(
+    job: Annotated[Path, typer.Argument(help="TOML job spec, e.g. jobs/pong.toml.")],
+    grid: Annotated[list[str], typer.Option(
+        help="A spec key and its values, e.g. --grid es.learning_rate=0.003,0.01 (repeatable; "
+        "every combination is trained).")],
+    seeds: Annotated[str, typer.Option(
+        help="Seeds of every setting: 100-102 or 100,105 (tuning seeds: 100 and up).")] = "100",
+    timesteps: Annotated[int | None, typer.Option(
+        help="Timestep budget of every run (overrides `budget.timesteps`).")] = None,
+    out: Annotated[Path, typer.Option(
+        help="Where the runs and the table (sweep.md, sweep.csv) go.")] = Path("sweeps"),
+    target: Annotated[float | None, typer.Option(
+        help="Also report the timesteps to this evaluation return.")] = None,
+    workers: Annotated[int | None, typer.Option(
+        help="Rollout worker processes (overrides `workers.count`).")] = None,
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", help="Override a spec key in every run, e.g. --set eval.every=5.")] = None,
+    quiet: Annotated[bool, typer.Option(
+        "--quiet", help="One plain line per iteration instead of the live display.")] = False,
+) -> None:
+    """Train every combination of a grid × seeds (again: continues what is unfinished), then a
+    table of each setting's final evaluation over seeds."""
+    from escli.spec import load_spec
+    from escli.sweep import run_sweep
+
+    budget = [f"budget.timesteps={timesteps}"] if timesteps is not None else []
+    spec = load_spec(job, [*(set_ or []), *budget])
+    run_sweep(spec, grid, parse_seeds(seeds), out, lambda: _reporter(quiet), target=target,
+              workers=workers, warn=lambda m: _err.print(Text(f"warning: {m}", style="yellow")))
+    typer.echo((out / "sweep.md").read_text(encoding="utf-8"))
+
+
+@app.command()
+@_handled
 def status(
     results_dir: Annotated[Path, typer.Argument(
         help="Directory searched for runs (job.toml + progress.csv).")] = Path("results"),

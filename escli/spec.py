@@ -335,7 +335,8 @@ def _closest(loc: list[str]) -> str | None:
     return ".".join([*loc[:-1], match[0]]) if match else None
 
 
-def apply_override(raw: dict[str, Any], item: str, source: Path | str = "--set") -> None:
+def apply_override(raw: dict[str, Any], item: str, source: Path | str = "--set",
+                   flag: str = "--set") -> None:
     """Apply one `--set table.key=value` to parsed TOML in place.
 
     The value is parsed as a TOML value (`0.05`, `true`, `[32, 32]`, `"x"`); a bare word that is
@@ -343,14 +344,14 @@ def apply_override(raw: dict[str, Any], item: str, source: Path | str = "--set")
     """
     key, sep, text = item.partition("=")
     if not sep or not key.strip():
-        raise SpecError(f"--set {item!r}: expected KEY=VALUE, e.g. es.sigma=0.05")
+        raise SpecError(f"{flag} {item!r}: expected KEY=VALUE, e.g. es.sigma=0.05")
     parts = key.strip().split(".")
-    _check_override_key(parts, item)
+    _check_override_key(parts, item, flag)
     try:
         value = tomllib.loads(f"v = {text.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         if not text.strip() or any(c in text for c in "[]{}\"'="):
-            raise SpecError(f"--set {item!r}: cannot parse value {text!r} as TOML") from None
+            raise SpecError(f"{flag} {item!r}: cannot parse value {text!r} as TOML") from None
         value = text.strip()
     _set(raw, parts, value, source)
 
@@ -364,19 +365,19 @@ def _set(raw: dict[str, Any], parts: list[str], value: Any, source: Path | str) 
     table[parts[-1]] = value
 
 
-def _check_override_key(parts: list[str], item: str) -> None:
+def _check_override_key(parts: list[str], item: str, flag: str = "--set") -> None:
     model: type[BaseModel] = JobSpec
     for depth, part in enumerate(parts):
         if part not in model.model_fields:
             hint = _closest(parts[: depth + 1])
             extra = f" (did you mean '{hint}'?)" if hint else ""
-            raise SpecError(f"--set {item!r}: unknown key '{'.'.join(parts[: depth + 1])}'{extra}")
+            raise SpecError(f"{flag} {item!r}: unknown key '{'.'.join(parts[: depth + 1])}'{extra}")
         annotation = model.model_fields[part].annotation
         if depth < len(parts) - 1:
             if not (isinstance(annotation, type) and issubclass(annotation, BaseModel)):
                 if get_origin(annotation) is dict:
                     return  # env.kwargs.<anything>
-                raise SpecError(f"--set {item!r}: '{'.'.join(parts[: depth + 1])}' is not a table")
+                raise SpecError(f"{flag} {item!r}: '{'.'.join(parts[: depth + 1])}' is not a table")
             model = annotation
 
 
@@ -434,7 +435,7 @@ def from_toml(text: str, source: Path | str) -> JobSpec:
 
 
 def override(spec: JobSpec, changes: Mapping[str, Any] | Sequence[str],
-             source: Path | str = "command line") -> JobSpec:
+             source: Path | str = "command line", flag: str = "--set") -> JobSpec:
     """The one way to change a loaded spec: `changes` as dotted keys and values
     ({"budget.timesteps": 10**6, "seed": 3}) or as `--set` items ("es.sigma=0.05"), applied
     to the resolved spec exactly as `load_spec` applies `--set` to a job file, then validated
@@ -447,5 +448,5 @@ def override(spec: JobSpec, changes: Mapping[str, Any] | Sequence[str],
             _set(raw, parts, value, source)
     else:
         for item in changes:
-            apply_override(raw, item, source)
+            apply_override(raw, item, source, flag)
     return validate(raw, source)
