@@ -97,6 +97,7 @@ def train(
         "--quiet", help="One plain line per iteration instead of the live display.")] = False,
 ) -> None:
     """Train a policy from a job spec into a new run directory."""
+    from escli.envs import resolve_module
     from escli.spec import load_spec
     from escli.train import start_runs
 
@@ -104,7 +105,8 @@ def train(
         raise UsageError("--seed and --seeds: give one or the other")
     budget = [f"budget.timesteps={timesteps}"] if timesteps is not None else []
     logs = ["log.tensorboard=true"] if tensorboard else []
-    spec = load_spec(job, [*(set_ or []), *_backend_overrides(backend, address), *budget, *logs])
+    spec = resolve_module(load_spec(job, [*(set_ or []), *_backend_overrides(backend, address),
+                                          *budget, *logs]), job)
     run_seeds = parse_seeds(seeds) if seeds is not None else [spec.seed if seed is None else seed]
     start_runs(spec, run_seeds, out, lambda: _reporter(quiet), workers=workers)
 
@@ -256,11 +258,12 @@ def sweep(
 ) -> None:
     """Train every combination of a grid × seeds (again: continues what is unfinished), then a
     table of each setting's final evaluation over seeds."""
+    from escli.envs import resolve_module
     from escli.spec import load_spec
     from escli.sweep import run_sweep
 
     budget = [f"budget.timesteps={timesteps}"] if timesteps is not None else []
-    spec = load_spec(job, [*(set_ or []), *budget])
+    spec = resolve_module(load_spec(job, [*(set_ or []), *budget]), job)
     run_sweep(spec, grid, parse_seeds(seeds), out, lambda: _reporter(quiet), target=target,
               workers=workers, warn=lambda m: _err.print(Text(f"warning: {m}", style="yellow")))
     typer.echo((out / "sweep.md").read_text(encoding="utf-8"))

@@ -47,6 +47,11 @@ class EnvSpec(_Table):
                          "same episodes bit for bit: the v5 Table 1 MuJoCo environments "
                          "(escli/envs/mujoco.py) and the Atari preprocessing "
                          "(escli/envs/atari.py); false = always gymnasium")
+    module_dir: str = Field("", description="where the module of a `module:Id` id was found, "
+                            "when it is not importable as it is: `es train` looks in the current "
+                            "folder, then beside the job file, and records the folder here, so "
+                            "`es resume`, `es evaluate` and every worker import it from there; "
+                            "empty = the normal import path")
 
     @property
     def is_atari(self) -> bool:
@@ -385,7 +390,8 @@ def _check_override_key(parts: list[str], item: str, flag: str = "--set") -> Non
 # evaluated and kept. None of it shapes θ (docs/architecture.md, Determinism); every other key
 # does, and `es resume` refuses a change to it unless told to accept it.
 FREE_TABLES = ("budget", "workers", "eval", "checkpoint", "log")
-FREE_KEYS = ("es.noise_cache",)  # the cached table holds the same numbers as a computed one
+FREE_KEYS = ("es.noise_cache",  # the cached table holds the same numbers as a computed one
+             "env.module_dir")  # where the same module is found: a moved folder
 
 
 @dataclass(frozen=True)

@@ -16,9 +16,10 @@ from escli.envs.build import (
     make_env,
     make_rollout_env,
     registered_id,
+    resolve_module,
     stepping,
 )
 
 __all__ = ["ATARI_MAX_FRAMES", "FireReset", "check_env_id", "collect_reference_batch",
            "episode_limit", "is_mujoco", "make_atari", "make_env", "make_rollout_env",
-           "registered_id", "stepping"]
+           "registered_id", "resolve_module", "stepping"]

@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import importlib.util
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -13,25 +16,52 @@ from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
 from escli.envs.atari import direct_atari, make_atari, register_atari
 from escli.errors import SpecError
-from escli.spec import EnvSpec
+from escli.spec import EnvSpec, JobSpec
 
 
-def registered_id(env_id: str) -> str:
+def registered_id(env_id: str, module_dir: str = "") -> str:
     """The gymnasium id of `env_id`. For `module:EnvId` (gymnasium's own syntax) `module` is
-    imported first, which registers `EnvId`. The one parser of that syntax."""
+    imported first, which registers `EnvId`; from `module_dir` when given (`env.module_dir`:
+    where `resolve_module` found it). The one parser of that syntax."""
     module, sep, name = env_id.rpartition(":")
     if not sep:
         return env_id
+    if module_dir and module_dir not in sys.path:
+        sys.path.insert(0, module_dir)
     try:
         importlib.import_module(module)
     except ImportError as e:
-        raise SpecError(f"env.id: cannot import module '{module}' for '{env_id}': {e}") from None
+        where = f" (imported from env.module_dir {module_dir})" if module_dir else ""
+        raise SpecError(f"env.id: cannot import module '{module}' for '{env_id}'{where}: "
+                        f"{e}") from None
     return name
 
 
-def check_env_id(env_id: str) -> None:
+def resolve_module(spec: JobSpec, job_file: Path) -> JobSpec:
+    """For an `env.id` of `module:Id` whose module is not importable as it is, the spec with
+    `env.module_dir` set to the folder that holds it: the current folder, else the job file's
+    (as pytest and uvicorn find a user's modules). A module in neither is a `SpecError` that
+    says where it looked."""
+    module, sep, _ = spec.env.id.rpartition(":")
+    top = module.split(".")[0]
+    if not sep or spec.env.module_dir:
+        return spec
+    places = list(dict.fromkeys([Path.cwd().resolve(), Path(job_file).resolve().parent]))
+    for place in places:  # here first, even if importable: `python -m` puts the cwd on the path
+        if (place / f"{top}.py").is_file() or (place / top / "__init__.py").is_file():
+            return spec.model_copy(update={"env": spec.env.model_copy(
+                update={"module_dir": str(place)})})
+    if importlib.util.find_spec(top) is not None:  # installed, or on PYTHONPATH
+        return spec
+    raise SpecError(f"env.id: cannot import module '{module}' for '{spec.env.id}': no {top}.py "
+                    f"or {top}/ package in the current folder ({places[0]})"
+                    + (f" or beside the job file ({places[1]})" if len(places) > 1 else "")
+                    + ", and it is not installed (not on the Python path)")
+
+
+def check_env_id(env_id: str, module_dir: str = "") -> None:
     """Raise a `SpecError` with close matches if `env_id` is not registered."""
-    name = registered_id(env_id)
+    name = registered_id(env_id, module_dir)
     if name in gym.registry:
         return
     close = difflib.get_close_matches(name, list(gym.registry), n=3, cutoff=0.6)
@@ -39,10 +69,10 @@ def check_env_id(env_id: str) -> None:
     raise SpecError(f"env.id: unknown environment '{name}'{hint}")
 
 
-def is_mujoco(env_id: str) -> bool:
+def is_mujoco(env_id: str, module_dir: str = "") -> bool:
     """Whether `env_id` is registered with a MuJoCo entry point (without importing MuJoCo)."""
     try:
-        entry = gym.spec(registered_id(env_id)).entry_point
+        entry = gym.spec(registered_id(env_id, module_dir)).entry_point
     except (SpecError, gym.error.Error):
         return False  # make_env reports it
     return "mujoco" in (entry if isinstance(entry, str) else getattr(entry, "__module__", ""))
@@ -52,7 +82,7 @@ def make_env(spec: EnvSpec) -> gym.Env:
     """`gymnasium.make(spec.id, **spec.kwargs)`; a failure is a `SpecError` naming env.id."""
     if spec.is_atari:
         register_atari()
-    check_env_id(spec.id)
+    check_env_id(spec.id, spec.module_dir)
     try:
         return make_atari(spec) if spec.is_atari else gym.make(spec.id, **spec.kwargs)
     except (TypeError, ValueError) as e:

@@ -49,8 +49,11 @@ def make_head(space: gym.Space, spec: PolicySpec) -> ActionHead:
         empty = np.zeros(0, np.float32)
         return ActionHead("categorical", empty, empty, 0, int(space.n))
     if not isinstance(space, gym.spaces.Box):
-        raise SpecError(f"policy.action: '{spec.action}' needs a Box action space, not {space}; "
-                        "use 'categorical'")
+        hint = ("; use 'categorical'" if isinstance(space, gym.spaces.Discrete) else
+                "; es supports Box (continuous, bins) and Discrete (categorical) actions: wrap "
+                "the environment to expose one of them")
+        raise SpecError(f"policy.action: '{spec.action}' needs a Box action space, not "
+                        f"{space}{hint}")
     low_a, high_a = space.low.astype(np.float32).ravel(), space.high.astype(np.float32).ravel()
     if spec.action == "bins" and not (np.isfinite(low_a).all() and np.isfinite(high_a).all()):
         raise SpecError("policy.action: 'bins' needs finite action bounds")

@@ -4,6 +4,7 @@ written as PNG and SVG, the same bytes for the same runs."""
 from __future__ import annotations
 
 import io
+import re
 from functools import cache
 from pathlib import Path
 
@@ -24,8 +25,10 @@ def _pyplot():
 
 
 def curve_stem(name: str, env_id: str) -> str:
-    """The file stem of a group's curve and GIF: `<job>-<env id>`, '/' made '_'."""
-    return f"{name}-{env_id.replace('/', '_')}"
+    """The file stem of a group's curve and GIF: `<job>-<env id>`, every character but letters,
+    digits, `_`, `.` and `-` made `_` ('ALE/Pong-v5' → 'ALE_Pong-v5', 'my_envs:Reach-v0' →
+    'my_envs_Reach-v0')."""
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", f"{name}-{env_id}")
 
 
 def plot_curves(curves, out_dir: Path) -> list[Path]:

@@ -84,7 +84,7 @@ def render_kwargs(env_spec, size: tuple[int, int] | None) -> dict[str, Any]:
     from escli.envs import is_mujoco
 
     kwargs: dict[str, Any] = {"render_mode": "rgb_array"}
-    if not env_spec.is_atari and is_mujoco(env_spec.id):
+    if not env_spec.is_atari and is_mujoco(env_spec.id, env_spec.module_dir):
         choose_mujoco_gl()
         kwargs["width"], kwargs["height"] = size or MUJOCO_SIZE
     return kwargs
