@@ -71,7 +71,7 @@ def es_run_rows(env_id: str, workers: int, seconds: float, population: int,
     import tempfile
 
     from escli.spec import validate
-    from escli.train import run_dir_for, start_run
+    from escli.training import run_dir_for, start_run
 
     spec = validate({"name": "bench", "env": {"id": env_id}, "es": {"population": population},
                      "budget": {"timesteps": 0, "iterations": iterations,

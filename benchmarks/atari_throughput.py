@@ -142,7 +142,7 @@ def es_rate(workers: int, seconds: float, smoke: bool) -> float:
     import csv
 
     from escli.spec import override
-    from escli.train import run_dir_for, start_run
+    from escli.training import run_dir_for, start_run
 
     spec = override(job_spec(smoke), {"budget.timesteps": 0, "budget.wall_seconds": seconds,
                                      "eval.every": 0, "eval.initial": False,

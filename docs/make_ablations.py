@@ -24,14 +24,14 @@ import numpy as np
 from _generated import finished, main, rows, started, write_page
 
 from escli import rundir
-from escli.report import paper
+from escli.reporting import paper
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "ablation-runs"
 ES = str(Path(sys.executable).with_name("es"))
 SEEDS = (100, 101)
 BUDGET = 2_000_000  # timesteps per run (evaluation steps included, as everywhere in es)
-ENVS = {  # job file → gymnasium id (the TRPO scores of escli/report/data/table3.csv are per id)
+ENVS = {  # job file → gymnasium id (the TRPO scores of escli/reporting/data/table3.csv are per id)
     "hopper": "Hopper-v5",
     "walker2d": "Walker2d-v5",
     "half_cheetah": "HalfCheetah-v5",
@@ -121,7 +121,7 @@ def run_shift() -> None:
 
 
 def trpo_score(env_id: str, pct: int) -> float:
-    """TRPO's score at `pct` % of its training (the paper's Table 3, escli/report/data)."""
+    """TRPO's score at `pct` % of its training (the paper's Table 3, escli/reporting/data)."""
     return next(lv.trpo_score for lv in paper.levels_for(env_id) if lv.progress_pct == pct)
 
 
@@ -173,7 +173,7 @@ def write() -> Path:
         + ", ".join(f"`{k}={v}`" for k, v in BASE.items()) + ". Each variant changes one of them.",
         "- Measures, each the mean over the seeds: the evaluation return (5 episodes, no "
         "noise) last recorded at or before 0.5 M, 1 M and 2 M timesteps; the first evaluated "
-        "timestep with a return at or above TRPO's 50 % score (`escli/report/data/table3.csv`); the "
+        "timestep with a return at or above TRPO's 50 % score (`escli/reporting/data/table3.csv`); the "
         "wall time of the run. `*`: not every seed has a value.",
         "",
         "Command of one run, e.g. the reference variant on Hopper, seed 100:",

@@ -43,7 +43,7 @@ VALIDATED = {
 CHECKED_ELSEWHERE = {
     "env.id": "any registered gymnasium id, or `module:Id` (escli/envs/build.py checks it)",
     "es.noise_table_size": "at least the policy's number of parameters (checked when training "
-                           "starts, escli/train.py)",
+                           "starts, escli/training.py)",
 }
 # `pattern=` constraints in words.
 PATTERNS = {

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from escli import __version__
+from escli._version import __version__
 from escli.errors import CheckpointError
 from escli.es import ESState
 from escli.obstat import ObStat

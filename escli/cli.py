@@ -15,7 +15,7 @@ import typer
 from rich.console import Console
 from rich.text import Text
 
-from escli import __version__
+from escli._version import __version__
 from escli.errors import EsError, UsageError
 
 app = typer.Typer(
@@ -63,12 +63,6 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def _backend_overrides(backend: str | None, address: str | None) -> list[str]:
-    """--backend/--address as `--set` items, validated like the spec."""
-    out = [f'workers.backend="{backend}"'] if backend is not None else []
-    return out + ([f'workers.address="{address}"'] if address is not None else [])
-
-
 @app.command()
 @_handled
 def train(
@@ -97,18 +91,11 @@ def train(
         "--quiet", help="One plain line per iteration instead of the live display.")] = False,
 ) -> None:
     """Train a policy from a job spec into a new run directory."""
-    from escli.envs import resolve_module
-    from escli.spec import load_spec
-    from escli.train import start_runs
+    from escli import api
 
-    if seed is not None and seeds is not None:
-        raise UsageError("--seed and --seeds: give one or the other")
-    budget = [f"budget.timesteps={timesteps}"] if timesteps is not None else []
-    logs = ["log.tensorboard=true"] if tensorboard else []
-    spec = resolve_module(load_spec(job, [*(set_ or []), *_backend_overrides(backend, address),
-                                          *budget, *logs]), job)
-    run_seeds = parse_seeds(seeds) if seeds is not None else [spec.seed if seed is None else seed]
-    start_runs(spec, run_seeds, out, lambda: _reporter(quiet), workers=workers)
+    api.train(job, seed=seed, seeds=parse_seeds(seeds) if seeds is not None else None, out=out,
+              workers=workers, timesteps=timesteps, backend=backend, address=address,
+              overrides=set_ or [], tensorboard=tensorboard, reporter=lambda: _reporter(quiet))
 
 
 @app.command()
@@ -138,13 +125,12 @@ def resume(
         "--quiet", help="One plain line per iteration instead of the live display.")] = False,
 ) -> None:
     """Continue a run from its newest valid checkpoint, appending to its progress.csv."""
-    from escli.train import resume_run
+    from escli import api
 
-    with _reporter(quiet) as reporter:
-        resume_run(run_dir, reporter, timesteps=timesteps, iterations=iterations, workers=workers,
-                   overrides=[*(set_ or []), *_backend_overrides(backend, address),
-                              *(["log.tensorboard=true"] if tensorboard else [])],
-                   accept_changes=accept_changes)
+    api.resume(run_dir, timesteps=timesteps, iterations=iterations, workers=workers,
+               backend=backend, address=address, overrides=set_ or [],
+               accept_changes=accept_changes, tensorboard=tensorboard,
+               reporter=lambda: _reporter(quiet))
 
 
 @app.command()
@@ -175,18 +161,14 @@ def evaluate(
         "the episodes still run to their end.")] = None,
 ) -> None:
     """Evaluate a checkpoint's θ: full episodes, no noise, the same rollout code as training."""
-    from escli import evaluate as ev
-    from escli.video import recorder_for
+    from escli import api
 
-    recorder = recorder_for(video, video_size, fps, max_steps)  # bad --video: exit 2, now
-    result = ev.evaluate(checkpoint, episodes, seed, recorder=recorder,
-                         warn=lambda m: _err.print(Text(f"warning: {m}", style="yellow")))
-    if recorder is not None:
-        _err.print(Text(f"wrote {recorder.summary()}"), soft_wrap=True)
-    # a video is made for watching: it leaves the run's evaluation.json alone unless --save
-    said = ev.record(result, checkpoint, save=save, candidate=checkpoint.is_dir() and video is None)
-    if said:
-        _err.print(Text(said, style="yellow" if said.startswith("warning") else ""), soft_wrap=True)
+    def said(line: str) -> None:
+        _err.print(Text(line, style="yellow" if line.startswith("warning") else ""),
+                   soft_wrap=True)
+
+    result = api.evaluate(checkpoint, episodes=episodes, seed=seed, save=save, video=video,
+                          video_size=video_size, fps=fps, max_steps=max_steps, said=said)
     d = result.as_dict()
     if json_:
         typer.echo(json.dumps(d))
@@ -217,10 +199,10 @@ def report(
 
     from rich.table import Table as RichTable
 
-    from escli.report import build
+    from escli import api
 
-    result = build(results_dir, out, command="es " + " ".join(sys.argv[1:]), videos=videos,
-                   complete=complete)
+    result = api.report(results_dir, out=out, command="es " + " ".join(sys.argv[1:]),
+                        videos=videos, complete=complete)
     console = Console(width=max(Console().width, 180))  # wide tables stay readable in logs
     for table in result.tables:
         if not table.rows:

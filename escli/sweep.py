@@ -26,7 +26,7 @@ import numpy as np
 
 from escli import rundir
 from escli.errors import UsageError
-from escli.report.tables import first_crossing
+from escli.reporting.tables import first_crossing
 from escli.runlog import ProgressLog, Reporter
 from escli.spec import JobSpec, override
 from escli.status import run_status
@@ -94,7 +94,7 @@ def run_sweep(spec: JobSpec, grid: list[str], seeds: list[int], out: Path,
               target: float | None = None, workers: int | None = None,
               warn: Callable[[str], None] = lambda m: None) -> list[SettingResult]:
     """Train what is missing of the sweep into `out`, then write its table."""
-    from escli.train import resume_run, start_run
+    from escli.training import resume_run, start_run
 
     parsed = parse_grid(grid)
     combos = settings(spec, parsed)

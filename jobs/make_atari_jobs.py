@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-TABLE2 = HERE.parent / "escli" / "report" / "data" / "table2.csv"
+TABLE2 = HERE.parent / "escli" / "reporting" / "data" / "table2.csv"
 
 TEMPLATE = """\
 # {game} ({ale_id}), a game of the paper's Table 2 (ES FF 1 hour: {es_score}).

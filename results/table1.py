@@ -103,7 +103,7 @@ def status(out: Path) -> None:
 
 def verify(out: Path) -> None:
     """Re-run every recorded evaluation; any return that differs is reported and fails."""
-    from escli.evaluate import evaluate
+    from escli.evaluation import evaluate
 
     bad = 0
     for run in rundir.find_runs(out):

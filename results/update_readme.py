@@ -15,7 +15,7 @@ import re
 from collections import defaultdict
 from pathlib import Path
 
-from escli.report import curve_stem
+from escli.reporting import curve_stem
 
 ROOT = Path(__file__).resolve().parent.parent
 REPORT = ROOT / "results" / "report"

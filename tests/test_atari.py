@@ -186,7 +186,7 @@ def test_a_few_pong_iterations_then_evaluate(tmp_path):
     assert out["episodes"] == 1
     # the same θ and reset seed, replayed through gymnasium's own wrapper stack (not the
     # direct ALE path es evaluate takes), scores the same points over the same steps
-    from escli.evaluate import find_checkpoint
+    from escli.evaluation import find_checkpoint
     from escli.policies import make_policy
     from escli.rollouts import rollout
     from escli.spec import from_toml

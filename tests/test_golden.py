@@ -66,7 +66,7 @@ def fingerprint(job: dict, out: Path) -> dict[str, str]:
 
     from escli.runlog import TIME_COLUMNS
     from escli.spec import validate
-    from escli.train import run_dir_for, start_run
+    from escli.training import run_dir_for, start_run
 
     class Quiet:
         def start(self, info): ...

@@ -43,7 +43,7 @@ TABLE1 = ["inverted_pendulum", "inverted_double_pendulum", "swimmer", "half_chee
 def test_table1_jobs_share_one_set_of_hyperparameters_and_the_budget_rule():
     """As the paper: one set for all six, only the action head differs (bins for hopping and
     swimming); each budget is 1.25 × the paper's ES timesteps to TRPO's final score."""
-    from escli.report import paper
+    from escli.reporting import paper
 
     specs = {name: load_spec(REPO / "jobs" / f"{name}.toml") for name in TABLE1}
     assert len({s.es for s in specs.values()}) == 1

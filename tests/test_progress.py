@@ -7,7 +7,7 @@ from conftest import small_spec
 from rich.console import Console
 
 from escli.progress import LiveReporter, PlainReporter
-from escli.train import start_run
+from escli.training import start_run
 
 
 def _console(buf):

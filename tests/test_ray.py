@@ -12,7 +12,7 @@ from conftest import ES, RecordingReporter, latest_theta, small_spec, tiny_job_t
 ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip install 'escli[ray]')")
 
 from escli.spec import override  # noqa: E402
-from escli.train import resume_run, run_dir_for, start_run  # noqa: E402
+from escli.training import resume_run, run_dir_for, start_run  # noqa: E402
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 

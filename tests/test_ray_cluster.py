@@ -12,7 +12,7 @@ ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip ins
 from ray.cluster_utils import Cluster  # noqa: E402
 
 from escli.spec import override  # noqa: E402
-from escli.train import run_dir_for, start_run  # noqa: E402
+from escli.training import run_dir_for, start_run  # noqa: E402
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from conftest import ES
 
-from escli import report
-from escli.report import paper, tables
+from escli import reporting as report
+from escli.reporting import paper, tables
 from escli.runlog import ProgressLog
 from escli.spec import to_toml, validate
 
@@ -141,7 +141,7 @@ def test_reference_data_in_the_package_matches_the_shared_csvs():
             value = getattr(ours, key)
             assert (value is None) == (theirs[key] == "") and (
                 value is None or value == float(theirs[key]))
-    assert (REPO / "escli" / "report" / "data" / "table2.csv").read_bytes() == (
+    assert (REPO / "escli" / "reporting" / "data" / "table2.csv").read_bytes() == (
         SHARED / "table2.csv").read_bytes()
 
 
@@ -229,7 +229,7 @@ def test_report_does_not_import_the_environments():
     """`es report` needs file names from rundir, not gymnasium (a slow import)."""
     import sys
 
-    r = subprocess.run([sys.executable, "-c", "import sys, escli.report; "
+    r = subprocess.run([sys.executable, "-c", "import sys, escli.reporting; "
                         "assert 'gymnasium' not in sys.modules"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
 

@@ -13,7 +13,7 @@ from conftest import ES, RecordingReporter, latest_theta, small_spec
 
 from escli import checkpoint
 from escli.checkpoint import CheckpointStore
-from escli.train import run_dir_for, start_run
+from escli.training import run_dir_for, start_run
 
 pytestmark = [pytest.mark.slow]
 
@@ -212,7 +212,7 @@ def test_disk_full_during_a_checkpoint_keeps_the_previous_one(tmp_path, reporter
     assert len(written) == 3  # iterations 0 and 2 written, the one at 4 hit the full disk
     assert [p.name for p in CheckpointStore(run / "checkpoints", 5).periodic()] == [
         "ckpt-00000000.npz", "ckpt-00000002.npz"]
-    from escli.train import resume_run
+    from escli.training import resume_run
     resume_run(run, RecordingReporter())
     start_run(spec, tmp_path / "clean", RecordingReporter())
     assert latest_theta(run).tobytes() == latest_theta(run_dir_for(spec, tmp_path / "clean")).tobytes()

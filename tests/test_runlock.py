@@ -19,8 +19,8 @@ from test_train import final
 from escli import checkpoint, runlog
 from escli.checkpoint import CheckpointStore
 from escli.errors import DiskError, Interrupted
-from escli.report import load_run
-from escli.train import resume_run, run_dir_for, start_run
+from escli.reporting import load_run
+from escli.training import resume_run, run_dir_for, start_run
 
 HERE = Path(__file__).resolve().parent
 
@@ -193,7 +193,7 @@ def test_a_failed_progress_row_is_one_line_and_leaves_no_half_row(tmp_path, monk
 
 
 def test_a_failed_evaluation_record_is_one_line_and_keeps_the_old_one(tmp_path, monkeypatch):
-    from escli import evaluate as ev
+    from escli import evaluation as ev
 
     spec = small_spec(budget={"iterations": 1}, workers={"backend": "serial"})
     start_run(spec, tmp_path, RecordingReporter())

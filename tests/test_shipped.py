@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from escli.checkpoint import THETA_PACKAGES, software
-from escli.evaluate import evaluate, find_checkpoint
+from escli.evaluation import evaluate, find_checkpoint
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 QUICK = sorted((RESULTS / "inverted_pendulum").glob("seed-*/evaluation.json"))

@@ -10,7 +10,7 @@ from escli.checkpoint import CheckpointStore
 from escli.errors import UsageError
 from escli.runlog import TIME_COLUMNS, ProgressLog
 from escli.spec import override
-from escli.train import resume_run, run_dir_for, start_run
+from escli.training import resume_run, run_dir_for, start_run
 
 
 def final(run_dir: Path):
@@ -98,7 +98,7 @@ def test_a_run_stopped_during_theta0s_evaluation_resumes_with_row_0(tmp_path, re
     `es resume` evaluates θ0 then, so the run is the uninterrupted one."""
     import signal
 
-    from escli import train
+    from escli import training as train
     from escli.errors import Interrupted
     from escli.interrupts import Signalled
 

@@ -13,7 +13,7 @@ from conftest import ES, TINY_PONG, tiny_job_text
 
 from escli import video
 from escli.errors import UsageError
-from escli.evaluate import evaluate
+from escli.evaluation import evaluate
 from escli.video import gl, writers  # noqa: F401  (video.gl, video.writers below)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -204,7 +204,7 @@ def test_a_failure_mid_render_leaves_no_file(tmp_path, pendulum_run, monkeypatch
 
 @pytest.mark.slow
 def test_report_videos_beside_the_curves(tmp_path, pendulum_run):
-    from escli.report import videos
+    from escli.reporting import videos
 
     results = tmp_path / "results"
     shutil.copytree(pendulum_run, results / "tiny" / "seed-0")

@@ -2,7 +2,7 @@
 
     options   the file and the options, checked before any work (`VideoOptions`)
     gl        MuJoCo's offscreen GL backend, probed once per process (`choose_mujoco_gl`)
-    recorder  `Recorder`, handed to `escli.evaluate.evaluate`; `recorder_for` from the CLI
+    recorder  `Recorder`, handed to `escli.evaluation.evaluate`; `recorder_for` from the CLI
     writers   the MP4 and GIF writers
     progress  the progress bar
 """

@@ -1,6 +1,6 @@
 """`Recorder`: the episodes of one evaluation rendered into one .mp4 or .gif file.
 
-`Recorder` is handed to `escli.evaluate.evaluate`, which stays the one evaluation path: the
+`Recorder` is handed to `escli.evaluation.evaluate`, which stays the one evaluation path: the
 recorder asks for `render_mode="rgb_array"` when the environment is made, and wraps the
 rollout environment in a `gymnasium.Wrapper` that renders one frame after each agent step,
 draws the episode, step and return so far in a corner, and appends it to the file. Nothing is

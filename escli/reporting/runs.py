@@ -13,7 +13,7 @@ import numpy as np
 
 from escli import rundir
 from escli.errors import SpecError
-from escli.report import paper
+from escli.reporting import paper
 from escli.runlog import accepted_changes
 from escli.spec import from_toml
 

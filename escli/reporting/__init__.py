@@ -10,9 +10,9 @@ scores) from the runs below a results directory, with learning curves.
     paper    the paper's reference data (data/table3.csv, data/table2.csv)
 """
 
-from escli.report.build import Report, Tables, build
-from escli.report.figures import curve_stem
-from escli.report.runs import Run, find_runs, frame_skip_sets, load_run
+from escli.reporting.build import Report, Tables, build
+from escli.reporting.figures import curve_stem
+from escli.reporting.runs import Run, find_runs, frame_skip_sets, load_run
 
 __all__ = ["Report", "Run", "Tables", "build", "curve_stem", "find_runs", "frame_skip_sets",
            "load_run"]

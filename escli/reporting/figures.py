@@ -8,8 +8,8 @@ import re
 from functools import cache
 from pathlib import Path
 
-from escli.report import paper, text
-from escli.report.tables import Curve
+from escli.reporting import paper, text
+from escli.reporting.tables import Curve
 from escli.rundir import atomic_write
 
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from escli import rundir
-from escli.report import paper
-from escli.report.figures import curve_stem
-from escli.report.runs import Groups, Run
+from escli.reporting import paper
+from escli.reporting.figures import curve_stem
+from escli.reporting.runs import Groups, Run
 from escli.spec import from_toml
 
 VIDEO_STEPS = 300  # `es report --videos`: steps recorded of one episode per group
@@ -38,7 +38,7 @@ def render_videos(chosen, out_dir: Path, warnings: list[str]) -> dict[str, tuple
     rendering code is loaded only here), and checks every environment can render first."""
     from escli import video
     from escli.errors import CheckpointError
-    from escli.evaluate import evaluate
+    from escli.evaluation import evaluate
 
     for run, _ in chosen.values():  # a machine that cannot render: exit 2 before any episode
         job = rundir.job_file(run.run_dir)

@@ -10,11 +10,11 @@ from pathlib import Path
 
 from escli.errors import UsageError
 from escli.interrupts import write_errors
-from escli.report import paper, tables, text
-from escli.report.figures import plot_curves, plot_frame_skip, plot_grid
-from escli.report.runs import find_runs, frame_skip_sets, group_runs
-from escli.report.text import Table
-from escli.report.videos import render_videos, video_runs
+from escli.reporting import paper, tables, text
+from escli.reporting.figures import plot_curves, plot_frame_skip, plot_grid
+from escli.reporting.runs import find_runs, frame_skip_sets, group_runs
+from escli.reporting.text import Table
+from escli.reporting.videos import render_videos, video_runs
 from escli.rundir import atomic_write
 
 

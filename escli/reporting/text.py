@@ -9,9 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from escli.report import paper
-from escli.report.runs import Run, machine_cores
-from escli.report.tables import LevelResult, Table1Row, Table2Row
+from escli.reporting import paper
+from escli.reporting.runs import Run, machine_cores
+from escli.reporting.tables import LevelResult, Table1Row, Table2Row
 
 
 @dataclass

@@ -44,7 +44,7 @@ class AtariScores:
 
 
 def _rows(name: str) -> list[dict[str, str]]:
-    text = (resources.files("escli.report") / "data" / name).read_text(encoding="utf-8")
+    text = (resources.files("escli.reporting") / "data" / name).read_text(encoding="utf-8")
     return list(csv.DictReader(io.StringIO(text)))
 
 

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from escli.report import paper
-from escli.report.runs import Groups, Run
+from escli.reporting import paper
+from escli.reporting.runs import Groups, Run
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,87 @@
+"""The Python API: the public surface is docs/api.md's; train, resume, evaluate and report as
+functions on a real run; `ES` on objectives of its own, converging and bit-for-bit
+deterministic."""
+
+import re
+import runpy
+import sys
+
+import numpy as np
+import pytest
+from conftest import REPO, tiny_job_text
+
+import escli
+
+
+def test_the_public_surface_is_what_docs_api_md_documents():
+    documented = re.findall(r"^### `([A-Za-z_]+)`$", (REPO / "docs" / "api.md").read_text(),
+                            re.M)
+    assert sorted(documented) == sorted(escli.__all__)
+    for name in escli.__all__:
+        assert getattr(escli, name) is not None, name
+    with pytest.raises(AttributeError):
+        escli.Trainer  # noqa: B018 — internal names are not exported
+
+
+def test_train_resume_evaluate_report_from_python(tmp_path):
+    job = tmp_path / "tiny.toml"
+    job.write_text(tiny_job_text(budget="timesteps = 0\niterations = 2"))
+    run = escli.train(job, out=tmp_path / "runs", overrides=["eval.every=1"])
+    assert isinstance(run, escli.RunResult) and run.iterations == 2
+    assert run.run_dir == tmp_path / "runs" / "tiny" / "seed-0" and run.best_eval is not None
+    more = escli.resume(run.run_dir, iterations=3)
+    assert more.iterations == 3 and more.timesteps > run.timesteps
+    lines = []
+    ev = escli.evaluate(run.run_dir, episodes=2, said=lines.append)
+    assert isinstance(ev, escli.Evaluation) and len(ev.returns) == 2 and ev.iteration == 3
+    assert lines == [f"wrote {run.run_dir.resolve() / 'evaluation.json'}"]
+    report = escli.report(tmp_path / "runs")
+    assert isinstance(report, escli.Report) and (tmp_path / "runs" / "report" / "index.md").is_file()
+    both = escli.train(job, seeds=[1, 2], out=tmp_path / "runs")
+    assert [r.run_dir.name for r in both] == ["seed-1", "seed-2"]
+    with pytest.raises(escli.UsageError, match="a run already exists"):
+        escli.train(job, out=tmp_path / "runs")
+    with pytest.raises(escli.SpecError, match="unknown key"):
+        escli.train(job, out=tmp_path / "other", overrides=["es.sigmaa=1"])
+
+
+def test_es_on_the_rosenbrock_function_converges():
+    sys.path.insert(0, str(REPO / "examples"))
+    try:
+        example = runpy.run_path(str(REPO / "examples" / "rosenbrock.py"))
+    finally:
+        sys.path.remove(str(REPO / "examples"))
+    opt = example["solve"]()
+    f = float(example["rosenbrock"](opt.theta))
+    assert f < 5.0 and np.abs(opt.theta - 1).max() < 0.3, f  # from f = 99 at θ = 0
+
+
+def test_es_is_deterministic_and_its_step_is_hand_checked():
+    def run(seed):
+        opt = escli.ES(np.zeros(10), seed=seed, population=4, noise_table_size=10_000)
+        for _ in range(20):
+            x = opt.ask()
+            opt.tell(-np.sum((x - 3.0) ** 2, axis=-1))
+        return opt.theta
+
+    assert run(0).tobytes() == run(0).tobytes() and run(0).tobytes() != run(1).tobytes()
+    opt = escli.ES(np.zeros(3), population=1, sigma=0.1, learning_rate=0.01,
+                   noise_table_size=1000)
+    x = opt.ask()
+    eps = (x[0, 0] - x[0, 1]) / 0.2  # the pair is θ ± σε
+    np.testing.assert_allclose(x[0, 0], 0.1 * eps, rtol=1e-6)
+    opt.tell([[1.0, 0.0]])  # +ε better: Adam's first step is lr along sign(ε)
+    np.testing.assert_allclose(opt.theta, 0.01 * np.sign(eps), rtol=1e-3)
+
+
+def test_es_refuses_misuse_in_one_line():
+    opt = escli.ES(np.zeros(3), population=2, noise_table_size=1000)
+    with pytest.raises(escli.UsageError, match="call ask"):
+        opt.tell([[0, 0], [0, 0]])
+    opt.ask()
+    with pytest.raises(escli.UsageError, match=r"shape \(2, 2\)"):
+        opt.tell([1.0, 2.0])
+    with pytest.raises(escli.SpecError, match="sigma"):
+        escli.ES(np.zeros(3), sigma=-1.0)
+    with pytest.raises(escli.SpecError, match="smaller than"):
+        escli.ES(np.zeros(100), noise_table_size=10)
