@@ -55,6 +55,7 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
     state = es.ESState.initial(policy.init_theta(es.init_rng(spec.seed)),
                                policy.obs_dim)
     with _backend(spec, cfg, policy, workers) as backend:
+        _warn_if_exposed(spec, reporter)
         run_dir.mkdir(parents=True, exist_ok=True)
         with runlock.holding(run_dir, reporter.warn):
             _refuse_existing(run_dir)  # again, now that no other writer can start it
@@ -137,6 +138,7 @@ def _resume_locked(run_dir, job, reporter, timesteps, iterations, workers, overr
         raise SpecError(f"{ckpt.path}: θ has {ckpt.state.theta_d.size} parameters but "
                         f"{job} describes a policy with {policy.num_params}")
     with _backend(spec, cfg, policy, workers) as backend:
+        _warn_if_exposed(spec, reporter)
         with write_errors(run_dir, "job.toml, history.jsonl or progress.csv",
                           "its checkpoints are intact; free the space and resume again"):
             rundir.atomic_write(job, to_toml(spec).encode())
@@ -205,6 +207,14 @@ def _backend(spec: JobSpec, cfg: RolloutConfig, policy: Policy, workers: int | N
     """The job's backend; `workers` (`--workers`) overrides `workers.count` for this session."""
     w = spec.workers if workers is None else spec.workers.model_copy(update={"count": workers})
     return make_backend(w, cfg, policy.num_params, policy.obs_dim)
+
+
+def _warn_if_exposed(spec: JobSpec, reporter: Reporter) -> None:
+    """The start-up line of a Ray run: what its ports expose (docs/cluster.md)."""
+    if spec.workers.backend == "ray":
+        from escli.backends.ray_backend import EXPOSED
+
+        reporter.warn(EXPOSED)
 
 
 def _check_writable(run_dir: Path) -> None:

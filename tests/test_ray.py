@@ -33,6 +33,61 @@ def test_cli_starts_its_own_local_ray_instance(tmp_path):
     assert 'backend = "ray"' in (tmp_path / "tiny" / "seed-0" / "job.toml").read_text()
 
 
+def _listening(pids: set[int]) -> list[tuple[str, str]]:
+    """(local address, process) of every listening TCP socket of `pids` (`ss -ltnp`)."""
+    import re
+
+    out = subprocess.run(["ss", "-Htlnp"], capture_output=True, text=True, check=True).stdout
+    found = []
+    for line in out.splitlines():
+        fields = line.split()
+        for name, pid in re.findall(r'\("([^"]+)",pid=(\d+)', line):
+            if int(pid) in pids:
+                found.append((fields[3], name))
+    return found
+
+
+def test_a_local_ray_instance_listens_beyond_loopback(tmp_path):
+    """What EXPOSED says, measured: during `es train --backend ray` (a local instance started on
+    127.0.0.1), Ray's processes listen on addresses other than the loopback. If a Ray release
+    binds them all to 127.0.0.1, this fails: then drop the warning and update docs/cluster.md."""
+    from escli.backends.ray_backend import EXPOSED
+
+    job = tmp_path / "tiny.toml"
+    job.write_text(tiny_job_text(budget="timesteps = 0\niterations = 200", workers=2))
+    p = subprocess.Popen([*ES, "train", job, "--backend", "ray", "--out", tmp_path, "--quiet"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in p.stdout:  # iterations are running: the actors are up
+            if line.startswith("iter 3 "):
+                break
+        family = _descendants(p.pid) | {p.pid}
+        sockets = _listening(family)
+    finally:
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=120)
+    assert EXPOSED in err.replace("\n", " ") or EXPOSED[:60] in err
+    names = {name for _, name in sockets}
+    assert {"gcs_server", "raylet"} <= names, sockets
+    beyond = [(a, n) for a, n in sockets if not a.startswith(("127.0.0.1:", "[::1]:"))]
+    assert beyond, sockets
+
+
+def _descendants(pid: int) -> set[int]:
+    out = subprocess.run(["ps", "-eo", "pid=,ppid="], capture_output=True, text=True).stdout
+    children: dict[int, list[int]] = {}
+    for line in out.splitlines():
+        c, parent = map(int, line.split())
+        children.setdefault(parent, []).append(c)
+    found, todo = set(), [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            if c not in found:
+                found.add(c)
+                todo.append(c)
+    return found
+
+
 @pytest.fixture(scope="module")
 def cluster():
     ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1",

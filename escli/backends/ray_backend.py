@@ -30,6 +30,16 @@ def _import_ray():
     return ray
 
 
+# Measured with Ray 2.61 (tests/test_ray.py::test_a_local_ray_instance_listens_beyond_loopback):
+# even started with _node_ip_address="127.0.0.1", gcs_server, the raylet, the driver and every
+# actor accept connections on all addresses, and the runtime-env agent on the machine's own;
+# no Ray setting found binds them to the loopback. Ray has no authentication of its own.
+EXPOSED = ("Ray's gcs_server, raylet and actors listen on every address of this machine, even "
+           "for a local instance, and Ray has no authentication: anyone who can reach these "
+           "ports can run code here. Use --backend ray on a private network only "
+           "(docs/cluster.md); the default local backend opens no port")
+
+
 def connect(address: str | None, dashboard: bool, cpus: int | None):
     """Join `address` ("auto", "ray://…", "host:port") or start a local instance on loopback.
 
