@@ -276,3 +276,33 @@ def test_the_same_runs_give_the_same_figure_bytes(tmp_path):
         report.build(tmp_path / "runs", tmp_path / out)
         figures.append({p.name: p.read_bytes() for p in (tmp_path / out / "figures").iterdir()})
     assert any(name.endswith(".svg") for name in figures[0]) and figures[0] == figures[1]
+
+
+def test_table2_human_normalised_scores_their_median_and_theta0(tmp_path):
+    """Hand-computed with dqn_zoo's random/human scores: Pong (−20.7, 14.6), Breakout (1.7,
+    30.5). Pong −6.2 → (−6.2 + 20.7) / 35.3 = 0.41 (the paper's ES 21.0 → 1.18); Breakout 13.2
+    → 11.5 / 28.8 = 0.40 (ES 9.5 → 0.27). Medians over the two: 0.41 and 0.73."""
+    for game, score, first in (("Pong", -6.2, -20.5), ("Breakout", 13.2, 1.5)):
+        run = fake_run(tmp_path, 0, [(1000, first)], env_id=f"ALE/{game}-v5",
+                       name=game.lower())
+        rows = (run / "progress.csv").read_text().splitlines()
+        (run / "progress.csv").write_text("\n".join([rows[0], rows[1].replace("1,", "0,", 1)])
+                                          + "\n")  # the evaluation is row 0: θ₀'s
+        (run / "evaluation.json").write_text(json.dumps(
+            {"return_mean": score, "episodes": 10, "training_frames": 40_000_000}))
+    report.build(tmp_path)
+    by_game = {r["game"]: r for r in read_csv(tmp_path / "report" / "table2.csv")}
+    assert [(by_game[g]["θ₀'s score"], by_game[g]["ours, human-normalised"],
+             by_game[g]["ES (paper), human-normalised"]) for g in ("Pong", "Breakout")] == [
+        ("-20.5", "0.41", "1.18"), ("1.5", "0.40", "0.27")]
+    assert by_game["Pong"]["of the paper's frames"] == "4.0%"
+    md = (tmp_path / "report" / "table2.md").read_text()
+    assert "Median human-normalised score over the 2 games above: ours 0.41, the paper's ES 0.73" in md
+    assert "4% of its 1,000,000,000 frames per game" in md and "against its 5,000" in md
+
+
+def test_the_random_and_human_scores_cover_every_table2_game_and_match_the_shared_csv():
+    assert all(paper.atari_slug(r.ale_id) in paper.random_human() for r in paper.table2())
+    if SHARED.is_dir():
+        assert (REPO / "escli" / "reporting" / "data" / "atari_random_human.csv").read_bytes() == (
+            SHARED / "atari_random_human.csv").read_bytes()

@@ -77,7 +77,7 @@ def _build(results_dir: Path, out_dir: Path, command: str, videos: bool,
         table1=text.table1_layout(t1),
         table1_runs=text.runs_table("Table 1 runs: cost and results of each run",
                                     tables.runs_of(groups, paper.levels_for), text.RUNS_NOTE),
-        table2=text.table2_scores(tables.table2(groups, warnings)),
+        table2=text.table2_scores(tables.table2(groups, warnings), _atari_cores(groups)),
         table2_runs=text.runs_table("Table 2 runs: cost and results of each run",
                                     tables.runs_of(groups, paper.atari_for),
                                     text.RUNS_NOTE + " Atari timesteps are agent steps."),
@@ -99,6 +99,14 @@ def _build(results_dir: Path, out_dir: Path, command: str, videos: bool,
     files.append(_index(out_dir, results_dir, figures, command, len(runs),
                         clips, skip_figures))
     return Report(named, files, warnings)
+
+
+def _atari_cores(groups) -> list[int]:
+    """The cores of the machines the Table 2 runs were made on (their newest checkpoints)."""
+    from escli.reporting.runs import machine_cores
+
+    runs = tables.runs_of(groups, paper.atari_for)
+    return [c for c in (machine_cores(r.run_dir) for r in runs) if c is not None]
 
 
 def _write(path: Path, content: str) -> Path:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import io
+import re
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
@@ -15,6 +16,8 @@ from importlib import resources
 PAPER_TIMESTEPS_NOTE = ("The paper used OpenAI Gym v1 MuJoCo environments; this project uses "
                         "gymnasium v5, whose reward definitions are close but not identical.")
 PAPER_ATARI_FRAMES = 1_000_000_000  # ES FF 1 hour: 1 billion training frames on 720 CPUs
+PAPER_ATARI_CPUS = 720
+PAPER_ATARI_EPISODES = 5_000  # episodes per update of the paper's Atari runs
 
 
 @dataclass(frozen=True)
@@ -44,8 +47,10 @@ class AtariScores:
 
 
 def _rows(name: str) -> list[dict[str, str]]:
+    """A data CSV's rows; lines starting with '#' (its source and notes) are skipped."""
     text = (resources.files("escli.reporting") / "data" / name).read_text(encoding="utf-8")
-    return list(csv.DictReader(io.StringIO(text)))
+    lines = [line for line in text.splitlines(keepends=True) if not line.startswith("#")]
+    return list(csv.DictReader(io.StringIO("".join(lines))))
 
 
 def _number(cell: str) -> float | None:
@@ -75,3 +80,27 @@ def levels_for(env_id: str) -> list[TrpoLevel]:
 
 def atari_for(env_id: str) -> AtariScores | None:
     return next((row for row in table2() if row.ale_id == env_id), None)
+
+
+def atari_slug(ale_id: str) -> str:
+    """ALE/BankHeist-v5 → bank_heist: the game's name in jobs/atari/ and in the random and
+    human scores."""
+    name = ale_id.removeprefix("ALE/").rsplit("-v", 1)[0]
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
+
+
+@cache
+def random_human() -> dict[str, tuple[float, float]]:
+    """game slug → (random score, human score): data/atari_random_human.csv, DeepMind's dqn_zoo
+    table (`dqn_zoo/atari_data.py`; 1-30 no-ops, 108,000 frames, a professional tester)."""
+    return {r["game"]: (float(r["random"]), float(r["human"]))
+            for r in _rows("atari_random_human.csv")}
+
+
+def human_normalised(ale_id: str, score: float | None) -> float | None:
+    """(score − random) / (human − random), the way Atari results are read today; None
+    without a score or without the game's random and human scores."""
+    ref = random_human().get(atari_slug(ale_id))
+    if score is None or ref is None:
+        return None
+    return (score - ref[0]) / (ref[1] - ref[0])

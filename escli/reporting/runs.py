@@ -53,6 +53,8 @@ class Run:
     frame_skip: int = 1  # emulator frames per agent step (Atari's env.frame_skip; else 1)
     # (iteration, key) of each θ-shaping change a resume accepted (runlog.accepted_changes)
     changed: list[tuple[int, str]] = field(default_factory=list)
+    pairs: int = 0  # es.population: antithetic pairs per update
+    theta0_eval: float | None = None  # row 0's evaluation: θ₀, before any update
 
     @property
     def timesteps_k(self) -> np.ndarray:
@@ -87,7 +89,10 @@ def load_run(run_dir: Path) -> Run:
                population=Series.of(rows, "return_mean"), evaluation=evaluation,
                pair_seeds=spec.es.pair_seeds, timesteps=int(last["timesteps"] or 0),
                time_s=float(last["time_s"] or 0.0), budget=spec.budget.timesteps,
-               frame_skip=spec.env.frames_per_step, changed=accepted_changes(run_dir))
+               frame_skip=spec.env.frames_per_step, changed=accepted_changes(run_dir),
+               pairs=spec.es.population,
+               theta0_eval=next((float(r["eval_return_mean"]) for r in rows[:1]
+                                 if r["iteration"] == "0" and r.get("eval_return_mean")), None))
 
 
 def find_runs(results_dir: Path, warnings: list[str]) -> list[Run]:

@@ -140,6 +140,30 @@ class Table2Row:
     scores: np.ndarray  # each evaluated seed's evaluation.json return_mean
     episodes: tuple[int, ...]  # episodes per evaluation, one per distinct value
     frames: float  # mean training frames of the evaluated seeds
+    theta0: float | None = None  # mean over seeds of θ₀'s evaluation (progress.csv row 0)
+    episodes_per_update: tuple[int, ...] = ()  # 2 × es.population, one per distinct value
+
+    @property
+    def score(self) -> float:
+        return float(self.scores.mean())
+
+    @property
+    def human_normalised(self) -> float | None:
+        return paper.human_normalised(self.ref.ale_id, self.score)
+
+    @property
+    def paper_human_normalised(self) -> float | None:
+        return paper.human_normalised(self.ref.ale_id, self.ref.es_ff_1hour)
+
+
+def median_human_normalised(rows: list[Table2Row]) -> tuple[int, float, float] | None:
+    """(games, our median, the paper's ES median) over the games where both are known."""
+    both = [(r.human_normalised, r.paper_human_normalised) for r in rows
+            if r.human_normalised is not None and r.paper_human_normalised is not None]
+    if not both:
+        return None
+    ours, theirs = zip(*both, strict=True)
+    return len(both), float(np.median(ours)), float(np.median(theirs))
 
 
 def table2(groups: Groups, warnings: list[str]) -> list[Table2Row]:
@@ -156,10 +180,13 @@ def table2(groups: Groups, warnings: list[str]) -> list[Table2Row]:
         if not evaluated:
             continue
         records = [r.evaluation for r in evaluated if r.evaluation is not None]
+        theta0 = [r.theta0_eval for r in evaluated if r.theta0_eval is not None]
         rows.append(Table2Row(
             name, ref, np.array([e["return_mean"] for e in records]),
             tuple(sorted({e["episodes"] for e in records}, key=str)),
-            float(np.mean([e["training_frames"] for e in records]))))
+            float(np.mean([e["training_frames"] for e in records])),
+            float(np.mean(theta0)) if theta0 else None,
+            tuple(sorted({2 * r.pairs for r in evaluated}))))
     return rows
 
 

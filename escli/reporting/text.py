@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from escli.reporting import paper
 from escli.reporting.runs import Run, machine_cores
-from escli.reporting.tables import LevelResult, Table1Row, Table2Row
+from escli.reporting.tables import LevelResult, Table1Row, Table2Row, median_human_normalised
 
 
 @dataclass
@@ -35,9 +36,10 @@ SPREAD_NOTE = ("'ours': the ratio of the seeds' mean curve, then in brackets the
                "within the budget, k of n, as ARS (Mania et al. 2018) reports it.")
 RUN_COLUMNS = ["job", "env", "seed", "timesteps", "budget", "wall-clock (min)",
                "final evaluation (es evaluate)", "best training evaluation", "machine"]
-T2_COLUMNS = ["game", "job", "seeds", "our score", "eval episodes", "our training frames",
-              "of the paper's frames", "DQN", "A3C FF 1 day", "HyperNEAT", "ES FF 1 hour (paper)",
-              "A2C FF"]
+T2_COLUMNS = ["game", "job", "seeds", "our score", "θ₀'s score", "eval episodes",
+              "our training frames", "of the paper's frames", "episodes per update",
+              "ours, human-normalised", "ES (paper), human-normalised", "DQN", "A3C FF 1 day",
+              "HyperNEAT", "ES FF 1 hour (paper)", "A2C FF"]
 RUNS_NOTE = ("'final evaluation': evaluation.json, written by `es evaluate --checkpoint RUN_DIR` "
              "(the newest checkpoint's θ); 'best training evaluation': the highest "
              "eval_return_mean in progress.csv. Wall-clock time is summed across resumes. A seed "
@@ -46,6 +48,10 @@ RUNS_NOTE = ("'final evaluation': evaluation.json, written by `es evaluate --che
 PAIR_SEEDS_NOTE = ("'pair seeds': es.pair_seeds of the row's runs. The paper's code reset the "
                    "two members of a pair independently ('independent'); with 'shared' (common "
                    "random numbers) the ratio is not like-for-like with the paper's.")
+HUMAN_NOTE = ("'θ₀'s score': the untrained network's evaluation before the first update "
+              "(progress.csv row 0), what training added to. Human-normalised: (score − random) / "
+              "(human − random), with the random and human scores of DeepMind's dqn_zoo "
+              "(escli/reporting/data/atari_random_human.csv); 1 is a professional tester.")
 ATARI_NOTE = (f"The paper's ES trained on {paper.PAPER_ATARI_FRAMES:,} frames per game (about "
               "1 hour on 720 CPUs); 'our training frames' is what each run here used. DQN and "
               "A3C were scored from human starts, ES and A2C with up to 30 random no-ops.")
@@ -138,16 +144,41 @@ def _paper_cell(value: float | None) -> str:
     return "—" if value is None else f"{value:.1f}"
 
 
-def table2_scores(rows: list[Table2Row]) -> Table:
+def _normalised(value: float | None) -> str:
+    return "—" if value is None else f"{value:.2f}"
+
+
+def table2_scores(rows: list[Table2Row], cores: Sequence[int] = ()) -> Table:
     out = []
     for row in rows:
         s, ref = row.scores, row.ref
         cell = f"{s.mean():.1f}" + (f" ± {s.std():.1f}" if len(s) > 1 else "")
-        out.append([ref.game, row.name, str(len(s)), cell, "/".join(map(str, row.episodes)),
-                    steps(row.frames), f"{row.frames / paper.PAPER_ATARI_FRAMES:.1%}",
+        out.append([ref.game, row.name, str(len(s)), cell, _paper_cell(row.theta0),
+                    "/".join(map(str, row.episodes)), steps(row.frames),
+                    f"{row.frames / paper.PAPER_ATARI_FRAMES:.1%}",
+                    "/".join(map(str, row.episodes_per_update)) or "—",
+                    _normalised(row.human_normalised), _normalised(row.paper_human_normalised),
                     *[_paper_cell(v) for v in (ref.dqn, ref.a3c_ff_1day, ref.hyperneat,
                                                ref.es_ff_1hour, ref.a2c_ff)]])
-    return Table("Table 2: Atari final scores", T2_COLUMNS, out, [ATARI_NOTE])
+    notes = [ATARI_NOTE, HUMAN_NOTE]
+    median = median_human_normalised(rows)
+    if median is not None:
+        n, ours, theirs = median
+        notes.append(f"Median human-normalised score over the {n} game{'s' * (n != 1)} above: "
+                     f"ours {ours:.2f}, the paper's ES {theirs:.2f} on the same games.")
+    if rows:
+        frames = [r.frames / paper.PAPER_ATARI_FRAMES for r in rows]
+        per_update = sorted({e for r in rows for e in r.episodes_per_update})
+        share = (f"{min(frames):.0%}" if round(min(frames), 2) == round(max(frames), 2)
+                 else f"{min(frames):.0%}–{max(frames):.0%}")
+        notes.append(
+            f"What separates ours from the paper's: {share} of its "
+            f"{paper.PAPER_ATARI_FRAMES:,} frames per game, "
+            f"{'/'.join(map(str, per_update))} episodes per update against its "
+            f"{paper.PAPER_ATARI_EPISODES:,}, and "
+            + (f"{'/'.join(map(str, sorted(set(cores))))} cores" if cores else "this machine's cores")
+            + f" against its {paper.PAPER_ATARI_CPUS}.")
+    return Table("Table 2: Atari final scores", T2_COLUMNS, out, notes)
 
 
 def markdown(table: Table) -> str:
