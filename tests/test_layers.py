@@ -134,3 +134,14 @@ def test_the_checks_catch_a_circle_and_an_upward_import(tmp_path):
     assert layer_of("errors", units) < layer_of("spec", units)
     with pytest.raises(AssertionError, match="in no layer"):
         layer_of("sub", units)
+
+
+def test_every_module_has_a_row_in_the_one_job_per_module_table():
+    """docs/architecture.md matches the tree: each module (a package by its `__init__`) has a
+    row, and no row names a module that is gone."""
+    text = (REPO / "docs" / "architecture.md").read_text(encoding="utf-8")
+    table = text[text.index("## One job per module"):text.index("## Where does X live?")]
+    rows = {name.replace("/", ".").removesuffix(".__init__").rstrip("/.")
+            for name in re.findall(r"^\| `([^`]+)` \|", table, re.M)}
+    known = set(modules())
+    assert sorted(known - rows) == [] and sorted(rows - known - {"reporting.data"}) == []
