@@ -28,11 +28,13 @@ def started(run: Path) -> bool:
     return rundir.job_file(run).is_file()
 
 
-def write_page(name: str, lines: list[str]) -> Path:
-    """docs/<name>.md from `lines`, then docs/<name>-conclusions.md if a person wrote one."""
+def write_page(name: str, lines: list[str], tail: list[str] = ()) -> Path:
+    """docs/<name>.md from `lines`, then docs/<name>-conclusions.md if a person wrote one, then
+    `tail` (a later experiment's part, with its own reading)."""
     conclusions = DOCS / f"{name}-conclusions.md"
     if conclusions.is_file():  # the reading of the table, written by a person, kept beside it
         lines = [*lines, "", conclusions.read_text(encoding="utf-8").rstrip()]
+    lines = [*lines, *tail]
     path = DOCS / f"{name}.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path

@@ -14,6 +14,7 @@ so that `es report results` holds the Table 1 runs only).
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import subprocess
@@ -217,7 +218,80 @@ def write() -> Path:
                 t50 = "not reached" if m["t50"] is None else f"{m['t50']:,}"
                 lines.append(f"| {variant} | {env_id} | {s} | " + " | ".join(cells)
                              + f" | {t50} | {m['wall_s']:,.0f} |")
-    return write_page("ablations", lines)
+    return write_page("ablations", lines, shift_section())
+
+
+def shift_measures(path: Path, env_id: str) -> dict:
+    """One reward-shift run: its final evaluation (evaluation.json: 10 episodes of the final θ,
+    the environment's own reward), best training evaluation, first evaluated timestep at or
+    above TRPO's 75 % and 100 % scores, wall time."""
+    progress = rows(path)
+    ev = [(int(r["timesteps"]), float(r["eval_return_mean"])) for r in progress if r["eval_return_mean"]]
+    record = json.loads(rundir.evaluation_file(path).read_text(encoding="utf-8"))
+    out = {"final": record["return_mean"], "length": float(np.mean(record["lengths"])),
+           "best": max(r for _, r in ev), "wall_s": float(progress[-1]["time_s"])}
+    for pct in SHIFT_LEVELS:
+        level = trpo_score(env_id, pct)
+        out[f"t{pct}"] = next((t for t, r in ev if r >= level), None)
+    return out
+
+
+def _reach(values: list[int | None]) -> str:
+    reached = [v for v in values if v is not None]
+    cell = f"{len(reached)} of {len(values)}"
+    return cell + (f" ({np.mean(reached) / 1e6:.2f} M)" if reached else "")
+
+
+def shift_section() -> list[str]:
+    """docs/ablations.md's reward-shift part, from the runs finished so far."""
+    lines = ["", "## The alive-bonus trap: `es.reward_shift` 0 against 1", "",
+             "Hopper and Walker2d pay 1 per step for staying healthy, so a policy that stands "
+             "still for 1,000 steps earns about 1,000 whatever it does; two of the four Table 1 "
+             "Hopper seeds end there. ARS (Mania et al. 2018) ranks training rollouts by the "
+             "return less the bonus. Here: the shipped jobs as they are (`shift-0`), against "
+             "the same jobs with `es.reward_shift = 1` (`shift-1`), on tuning seeds "
+             f"{', '.join(map(str, SHIFT_SEEDS))}, {SHIFT_BUDGET:,} timesteps each, 2 workers; "
+             "every number below is the environment's own reward. Each run ends with `es "
+             "evaluate --episodes 10` of its final θ ('final', and its mean episode length: "
+             "1,000 means it never fell). 'reach 75 % / 100 %': seeds whose evaluations "
+             "reached TRPO's score at that level of its training (table3.csv), and the mean "
+             "timesteps to it over those that did.", "",
+             "Command of one run, e.g. Hopper, shift 1, seed 100:", "", "```sh",
+             " ".join(["es", *shift_command("shift-1", "hopper", 100)[1:]]), "```"]
+    for job, env_id in SHIFT_JOBS.items():
+        levels = ", ".join(f"{p} %: {trpo_score(env_id, p):g}" for p in SHIFT_LEVELS)
+        lines += ["", f"### {env_id}", "", f"TRPO's scores: {levels}.", "",
+                  "| variant | seeds | final: mean (min–max) | mean length | best evaluation | "
+                  "reach 75 % | reach 100 % | wall (min) |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for variant in SHIFTS:
+            done = [run_dir(variant, job, s) for s in SHIFT_SEEDS
+                    if finished(run_dir(variant, job, s), SHIFT_BUDGET)
+                    and rundir.evaluation_file(run_dir(variant, job, s)).is_file()]
+            ms = [shift_measures(p, env_id) for p in done]
+            if not ms:
+                lines.append(f"| {variant} | 0 of {len(SHIFT_SEEDS)} | — | — | — | — | — | — |")
+                continue
+            finals = [m["final"] for m in ms]
+            lines.append(
+                f"| {variant} | {len(ms)} of {len(SHIFT_SEEDS)} | {np.mean(finals):,.0f} "
+                f"({min(finals):,.0f}–{max(finals):,.0f}) | "
+                f"{np.mean([m['length'] for m in ms]):,.0f} | "
+                f"{np.mean([m['best'] for m in ms]):,.0f} | {_reach([m['t75'] for m in ms])} | "
+                f"{_reach([m['t100'] for m in ms])} | {np.mean([m['wall_s'] for m in ms]) / 60:.1f} |")
+        lines += ["", "| variant | seed | final | mean length | best | to 75 % | to 100 % |",
+                  "|---|---|---|---|---|---|---|"]
+        for variant in SHIFTS:
+            for seed in SHIFT_SEEDS:
+                path = run_dir(variant, job, seed)
+                if not (finished(path, SHIFT_BUDGET) and rundir.evaluation_file(path).is_file()):
+                    continue
+                m = shift_measures(path, env_id)
+                cells = ["not reached" if m[f"t{p}"] is None else f"{m[f't{p}']:,}"
+                         for p in SHIFT_LEVELS]
+                lines.append(f"| {variant} | {seed} | {m['final']:,.1f} | {m['length']:,.0f} | "
+                             f"{m['best']:,.1f} | " + " | ".join(cells) + " |")
+    return lines
 
 
 if __name__ == "__main__":
