@@ -5,6 +5,7 @@ line."""
 from __future__ import annotations
 
 import sys
+from contextlib import nullcontext
 from pathlib import Path
 
 from escli import rundir
@@ -21,6 +22,32 @@ def rows(run: Path) -> list[dict[str, str]]:
 def finished(run: Path, budget: int) -> bool:
     """Whether the run has trained for `budget` timesteps."""
     return rundir.progress_file(run).is_file() and int(rows(run)[-1]["timesteps"]) >= budget
+
+
+class _Quiet:
+    """What a page's runs report: nothing (their progress.csv is the record)."""
+
+    def start(self, info): ...
+    def iteration(self, row, counters): ...
+    def warn(self, message): print(f"warning: {message}", flush=True)
+    def finish(self, summary): ...
+
+
+def advance(job: str, seed: int, out: Path, sets: dict[str, str], timesteps: int,
+            workers: int | None = None) -> Path:
+    """Train, resume or leave the run of `jobs/<job>.toml` with `seed` and the `--set` items
+    `sets` below `out`, to `timesteps`: `es sweep`'s own run loop (escli.sweep.advance), so a
+    page's runs are started, continued and skipped exactly as a sweep's."""
+    from escli.spec import load_spec, override
+    from escli.sweep import advance as sweep_advance
+
+    root = DOCS.parent
+    items = [f"{k}={v}" for k, v in sets.items()] + [f"budget.timesteps={timesteps}"]
+    spec = override(load_spec(root / "jobs" / f"{job}.toml", items), {"seed": seed})
+    run = rundir.run_dir_for(spec.name, seed, out)
+    if not finished(run, timesteps):
+        print(f"{run.relative_to(root)}: {'resume' if started(run) else 'train'}", flush=True)
+    return sweep_advance(spec, out, lambda: nullcontext(_Quiet()), workers)
 
 
 def started(run: Path) -> bool:

@@ -2,6 +2,7 @@
 alternative, made by `es` itself, written up into docs/ablations.md.
 
     python docs/make_ablations.py run      # trains every missing run (resumes unfinished ones)
+                                           # through `es sweep`'s run loop (escli.sweep.advance)
     python docs/make_ablations.py write    # docs/ablations.md from the recorded runs
 
 The base configuration is the reference code's behaviour (openai/evolution-strategies-starter):
@@ -17,13 +18,13 @@ from __future__ import annotations
 import json
 import os
 import platform
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
-from _generated import finished, main, rows, started, write_page
+from _generated import advance, finished, main, rows, write_page
 
+import escli
 from escli import rundir
 from escli.reporting import paper
 
@@ -94,13 +95,8 @@ def run_all() -> None:
             for variant in VARIANTS:
                 if job not in VARIANTS[variant][2]:
                     continue
-                path = run_dir(variant, job, seed)
-                if finished(path, BUDGET):
-                    continue
-                args = ([ES, "resume", str(path), "--quiet"] if started(path)
-                        else command(variant, job, seed))
-                print(" ".join(args[1:]), flush=True)
-                subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+                advance(job, seed, OUT / variant, {**BASE, **VARIANTS[variant][1]}, BUDGET,
+                        workers=2)
 
 
 def run_shift() -> None:
@@ -109,16 +105,12 @@ def run_shift() -> None:
     for seed in SHIFT_SEEDS:
         for job in SHIFT_JOBS:
             for variant in SHIFTS:
-                path = run_dir(variant, job, seed)
-                if not finished(path, SHIFT_BUDGET):
-                    args = ([ES, "resume", str(path), "--quiet"] if started(path)
-                            else shift_command(variant, job, seed))
-                    print(" ".join(args[1:]), flush=True)
-                    subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+                path = advance(job, seed, OUT / variant,
+                               {"es.reward_shift": SHIFTS[variant], "checkpoint.keep": "1"},
+                               SHIFT_BUDGET, workers=2)
                 if not rundir.evaluation_file(path).is_file():
-                    args = [ES, "evaluate", "--checkpoint", str(path), "--episodes", "10"]
-                    print(" ".join(args[1:]), flush=True)
-                    subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+                    print(f"{path.relative_to(ROOT)}: es evaluate --episodes 10", flush=True)
+                    escli.evaluate(path, episodes=10)
 
 
 def trpo_score(env_id: str, pct: int) -> float:

@@ -1,6 +1,7 @@
 """Pong settings that learn on this machine, found with short runs on tuning seeds.
 
     python docs/make_pong_tuning.py run     # trains every missing run (resumes unfinished ones)
+                                            # through `es sweep`'s run loop (escli.sweep.advance)
     python docs/make_pong_tuning.py write   # docs/pong-tuning.md from the recorded runs
 
 Issue 12 asks for settings under which `jobs/pong.toml` climbs clearly (an evaluation of −10
@@ -14,17 +15,14 @@ from __future__ import annotations
 
 import os
 import platform
-import subprocess
-import sys
 from pathlib import Path
 
-from _generated import finished, main, rows, started, write_page
+from _generated import advance, finished, main, rows, write_page
 
 from escli import rundir
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "pong-tuning-runs"
-ES = str(Path(sys.executable).with_name("es"))
 SEED = 100
 BUDGET = 1_000_000  # agent steps per run (4 M frames): about 15-20 minutes here
 FIXED = {"eval.every": "5", "eval.episodes": "2", "checkpoint.every": "5", "checkpoint.keep": "1",
@@ -52,18 +50,7 @@ def run_dir(variant: str) -> Path:
 
 def run_all() -> None:
     for variant, (_, sets) in VARIANTS.items():
-        path = run_dir(variant)
-        if finished(path, BUDGET):
-            continue
-        if started(path):
-            args = [ES, "resume", str(path), "--quiet"]
-        else:
-            args = [ES, "train", "jobs/pong.toml", "--seed", str(SEED), "--timesteps",
-                    str(BUDGET), "--out", f"docs/pong-tuning-runs/{variant}", "--quiet"]
-            for key, value in {**FIXED, **sets}.items():
-                args += ["--set", f"{key}={value}"]
-        print(" ".join(["es", *args[1:]]), flush=True)
-        subprocess.run(args, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+        advance("pong", SEED, OUT / variant, {**FIXED, **sets}, BUDGET)
 
 
 def _mean(values: list[float]) -> str:

@@ -94,33 +94,41 @@ def run_sweep(spec: JobSpec, grid: list[str], seeds: list[int], out: Path,
               target: float | None = None, workers: int | None = None,
               warn: Callable[[str], None] = lambda m: None) -> list[SettingResult]:
     """Train what is missing of the sweep into `out`, then write its table."""
-    from escli.training import resume_run, start_run
-
     parsed = parse_grid(grid)
     combos = settings(spec, parsed)
     if target is not None and not _evaluates(spec):
         raise UsageError(f"--target {target:g}: this sweep's job never evaluates (eval.every = 0, "
                          "eval.early = 0, eval.initial = false); nothing could reach it")
     for (_, setting_spec), seed in itertools.product(combos, seeds):
-        one = override(setting_spec, {"seed": seed})
-        run = rundir.run_dir_for(one.name, seed, out)
-        if rundir.is_run(run):
-            if _done(run, one):
-                continue
-            if run_status(run).state == "running":
-                warn(f"{run}: another es process is writing it; left to it")
-                continue
-            b = one.budget  # the sweep's budget, whatever the run was started with
-            with reporter_for() as reporter:
-                resume_run(run, reporter, timesteps=b.timesteps or None,
-                           iterations=b.iterations or None, workers=workers)
-        else:
-            with reporter_for() as reporter:
-                start_run(one, out, reporter, workers=workers)
+        advance(override(setting_spec, {"seed": seed}), out, reporter_for, workers, warn)
     results = [_result(setting, setting_spec, seeds, out, target)
                for setting, setting_spec in combos]
     write_table(results, out, parsed, len(seeds), target)
     return results
+
+
+def advance(spec: JobSpec, out: Path,
+            reporter_for: Callable[[], AbstractContextManager[Reporter]],
+            workers: int | None = None, warn: Callable[[str], None] = lambda m: None) -> Path:
+    """Bring one run of `spec` below `out` to `spec`'s budget: start it, resume it (exact,
+    with this budget whatever it was started with), or leave it (finished, or another
+    process is writing it). The run loop of `es sweep`, and of the docs' generated pages."""
+    from escli.training import resume_run, start_run
+
+    run = rundir.run_dir_for(spec.name, spec.seed, out)
+    if not rundir.is_run(run):
+        with reporter_for() as reporter:
+            start_run(spec, out, reporter, workers=workers)
+    elif _done(run, spec):
+        pass
+    elif run_status(run).state == "running":
+        warn(f"{run}: another es process is writing it; left to it")
+    else:
+        b = spec.budget
+        with reporter_for() as reporter:
+            resume_run(run, reporter, timesteps=b.timesteps or None,
+                       iterations=b.iterations or None, workers=workers)
+    return run
 
 
 def _done(run: Path, spec: JobSpec) -> bool:
