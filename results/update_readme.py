@@ -73,8 +73,9 @@ def block() -> str:
     ])
 
 
-T2 = ["game", "job", "seeds", "our score", "eval episodes", "our training frames",
-      "of the paper's frames", "ES FF 1 hour (paper)", "A3C FF 1 day", "DQN"]
+T2 = ["game", "job", "seeds", "our score", "θ₀'s score", "eval episodes", "our training frames",
+      "of the paper's frames", "ours, human-normalised", "ES (paper), human-normalised",
+      "ES FF 1 hour (paper)", "A3C FF 1 day", "DQN"]
 
 
 def atari() -> list[str]:
