@@ -135,7 +135,10 @@ def record(evaluation: Evaluation, checkpoint_arg: Path, save: bool, candidate: 
     old = _protocol_of(path)
     new = (len(evaluation.returns), evaluation.seed)
     if save or old is None or old == new:
+        before = path.read_bytes() if old is not None else None
         save_to(evaluation, run_dir)
+        if before is not None and path.read_bytes() == before:
+            return f"{path}: the same returns as recorded (unchanged)"
         what = ("wrote" if old is None else "replaced") + f" {path}"
         why = " (--save)" if save and old not in (None, new) else ""
         return f"{what}{why}"

@@ -151,7 +151,12 @@ def test_evaluate_writes_a_record_only_when_none_or_the_same_protocol_or_save(tm
     assert "left" in r.stderr and "2 episodes with --seed 0" in r.stderr and "--save" in r.stderr
     assert json.loads(r.stdout)["episodes"] == 3 and json.loads(r.stdout)["seed"] == 9876
     r = es("evaluate", "--checkpoint", run, "--episodes", "2")  # the record's own protocol
-    assert r.returncode == 0 and f"replaced {record}" in r.stderr
+    assert r.returncode == 0 and f"{record}: the same returns as recorded" in r.stderr
+    assert record.read_bytes() == kept
+    r = es("evaluate", "--checkpoint", run, "--episodes", "2", "--seed", "5", "--save")
+    assert r.returncode == 0 and f"replaced {record} (--save)" in r.stderr
+    r = es("evaluate", "--checkpoint", run, "--episodes", "2", "--seed", "5")  # now its own
+    assert r.returncode == 0 and "the same returns as recorded" in r.stderr
     r = es("evaluate", "--checkpoint", run, "--episodes", "3", "--seed", "9876", "--save")
     assert r.returncode == 0 and f"replaced {record} (--save)" in r.stderr
     assert json.loads(record.read_text())["episodes"] == 3
