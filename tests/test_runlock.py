@@ -134,6 +134,10 @@ def test_a_changed_job_file_is_refused_listing_each_key_unless_accepted(tmp_path
     assert set(history[0]["changes"]) == {"budget.iterations", "workers.task_timeout",
                                           "eval.every"}
     assert load_run(run).changed == [(3, "es.sigma")]
+    from escli.reporting import build
+
+    runs_table = build(tmp_path / "out").tables.table1_runs
+    assert [row[2] for row in runs_table.rows] == ["0 (changed at resume: es.sigma at iteration 3)"]
     assert "sigma = 0.05" in CheckpointStore(run / "checkpoints", 1).latest().spec_toml
     assert es("resume", run, "--iterations", "5", "--quiet").returncode == 0  # now the record
 
