@@ -1,6 +1,6 @@
 """Train, continue and evaluate the Table 1 runs: every job and seed, whatever is left.
 
-    python results/table1.py run [--out DIR]      # train / resume / evaluate what is missing
+    python results/table1.py run [--table T] [--out DIR]  # train / resume / evaluate what is missing
     python results/table1.py status [--out DIR]   # the plan's runs (escli.status), not started too
     python results/table1.py verify [--out DIR]   # re-evaluate each run: its evaluation.json?
 
@@ -10,6 +10,10 @@ seeds), then Hopper and Walker2d seeds 0-2, then their seeds 3-5 as time allows.
 it, and evaluated with `es evaluate --checkpoint RUN_DIR --episodes 10` (evaluation.json)
 once its budget is spent (again if it trained on since). Safe to interrupt and run again.
 `advance` does one run; results/table2.py uses it for the Pong run.
+
+`--table beyond` runs the second Table 1 instead (es beyond the paper): jobs/beyond/hopper.toml
+and jobs/beyond/walker2d.toml, seeds 0-5 each, alternating so both rows grow together;
+`--table faithful` (the default) the plan above.
 """
 
 from __future__ import annotations
@@ -31,6 +35,8 @@ ORDER = [(job, seed) for job in ("inverted_pendulum", "swimmer", "half_cheetah",
                                  "inverted_double_pendulum") for seed in range(6)]
 ORDER += [(job, seed) for seeds in (range(3), range(3, 6)) for seed in seeds
           for job in ("hopper", "walker2d")]
+BEYOND = [(f"beyond/{job}", seed) for seed in range(6) for job in ("hopper", "walker2d")]
+TABLES = {"faithful": ORDER, "beyond": BEYOND}
 TABLE2 = ("pong", 0)  # results/table2.py's run (its own budget), shown by `status` too
 
 
@@ -58,8 +64,8 @@ def _evaluated(run: Path) -> bool:
                                == int(_last_row(run)["iteration"]))
 
 
-def run_all(out: Path) -> None:
-    for job, seed in ORDER:
+def run_all(out: Path, table: str = "faithful") -> None:
+    for job, seed in TABLES[table]:
         advance(job, seed, out)
 
 
@@ -89,7 +95,7 @@ def advance(job: str, seed: int, out: Path, timesteps: int | None = None) -> Pat
 
 
 def status(out: Path) -> None:
-    for job, seed in [*ORDER, TABLE2]:
+    for job, seed in [*ORDER, *BEYOND, TABLE2]:
         run = run_dir(job, seed, out)
         where = run.relative_to(out)
         if not rundir.progress_file(run).is_file():
@@ -124,5 +130,10 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=["run", "status", "verify"])
     parser.add_argument("--out", type=Path, default=ROOT / "results")
+    parser.add_argument("--table", choices=sorted(TABLES), default="faithful",
+                        help="run only: which table's runs")
     a = parser.parse_args()
-    {"run": run_all, "status": status, "verify": verify}[a.what](a.out.resolve())
+    if a.what == "run":
+        run_all(a.out.resolve(), a.table)
+    else:
+        {"status": status, "verify": verify}[a.what](a.out.resolve())
