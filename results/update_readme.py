@@ -4,7 +4,8 @@
 
 Replaces the text between `<!-- results:start -->` and `<!-- results:end -->` in README.md:
 Table 1 (the paper's ratios beside ours, every row), how many seeds each row has, the time
-per run, and the figure; then Table 2's rows and the Figure 2 reproduction, once the report
+per run, and the figure; the second Table 1 (es beyond the paper), where the report has one;
+then Table 2's rows and the Figure 2 reproduction, once the report
 has them. Nothing in it is typed by hand: it is what the report says.
 """
 
@@ -32,15 +33,16 @@ def _rows(name: str) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def block() -> str:
-    layout = {r["environment (job)"].split(" (")[0]: r for r in _rows("table1_layout.csv")}
+def _table1_rows(stem: str, envs: list[str]) -> list[str]:
+    """The README's rows of one Table 1 (`stem`: table1 or table1_beyond), one per env."""
+    layout = {r["environment (job)"].split(" (")[0]: r for r in _rows(f"{stem}_layout.csv")}
     runs = defaultdict(list)
-    for r in _rows("table1_runs.csv"):
+    for r in _rows(f"{stem}_runs.csv"):
         runs[r["env"].removesuffix("-v5")].append(r)
     lines = ["| environment | paper 25 % | 50 % | 75 % | 100 % | ours 25 % | 50 % | 75 % | "
              "100 % | seeds reaching TRPO's final score | seeds done | minutes per seed |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for env in ORDER:
+    for env in envs:
         row, done = layout.get(env), runs.get(env, [])
         finished = [r for r in done if int(r["timesteps"].replace(",", ""))
                     >= int(r["budget"].replace(",", ""))]
@@ -53,6 +55,10 @@ def block() -> str:
         ours = [row[f"ours {p}%"] for p in (25, 50, 75, 100)]
         lines.append(f"| {env} | " + " | ".join(cells) + " | " + " | ".join(ours)
                      + f" | {row[REACHING]} | {len(finished)} of 6 | {minutes} |")
+    return lines
+
+
+def block() -> str:
     return "\n".join([
         "Ratio of ES timesteps to TRPO timesteps at 25/50/75/100 % of TRPO's final score (lower "
         "is better; `—`: not reached within the budget, 1.25 × the paper's ES timesteps), our "
@@ -66,11 +72,36 @@ def block() -> str:
         "`python results/table1.py run`, then `es report results --out results/report "
         "--complete`.",
         "",
-        *lines,
+        *_table1_rows("table1", ORDER),
         "",
         "![Table 1 learning curves](results/report/figures/table1-grid.png)",
+        *beyond(),
         *atari(),
     ])
+
+
+def beyond() -> list[str]:
+    """The second Table 1 (es beyond the paper): its departed rows, where the report has any."""
+    departed = [r["environment (job)"].split(" (")[0] for r in _rows("table1_beyond_layout.csv")
+                if r["differs from the paper"] != "nothing (Table 1's row)"]
+    if not departed:
+        return []
+    envs = [env for env in ORDER if env in departed]
+    stems = dict.fromkeys(curve_stem(r["job"], r["env"]) for r in _rows("table1_beyond_runs.csv"))
+    gifs = [s for s in stems if (REPORT / "figures" / f"{s}.gif").is_file()]
+    return [
+        "", "**Table 1, es beyond the paper.** The same jobs with `es.reward_shift = 1` (each "
+        "training rollout ranked by its return less 1 per step, ARS's removal of the alive "
+        "bonus; measured in [docs/ablations.md](docs/ablations.md)), 12.5 M timesteps for every "
+        "seed: [jobs/beyond/](jobs/beyond/). Scores are the environment's own reward, as above. "
+        "The other four rows are Table 1's. From "
+        "[results/report/table1_beyond.md](results/report/table1_beyond.md); made by "
+        "`python results/table1.py run --table beyond`, then the same `es report`; 2 cores.", "",
+        *_table1_rows("table1_beyond", envs), "",
+        "![Table 1, es beyond the paper: learning curves]"
+        "(results/report/figures/table1-beyond-grid.png)",
+        *([""] + [f"![{s}](results/report/figures/{s}.gif)" for s in gifs] if gifs else []),
+    ]
 
 
 T2 = ["game", "job", "seeds", "our score", "θ₀'s score", "eval episodes", "our training frames",

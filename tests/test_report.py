@@ -16,6 +16,7 @@ from escli.spec import to_toml, validate
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "paper"
 REPO = Path(__file__).resolve().parents[1]
+REACHING = "seeds reaching TRPO's final score"
 
 
 def read_csv(path: Path) -> list[dict]:
@@ -24,11 +25,11 @@ def read_csv(path: Path) -> list[dict]:
 
 
 def fake_run(root: Path, seed: int, evals: list[tuple[int, float]], env_id="InvertedPendulum-v5",
-             name="ip", extra_rows=0, env: dict | None = None) -> Path:
+             name="ip", extra_rows=0, env: dict | None = None, es: dict | None = None) -> Path:
     """A run directory with the given (timesteps, eval return) rows, written as `es` writes them;
-    `env`: more [env] keys."""
+    `env`, `es`: more [env] and [es] keys."""
     spec = validate({"name": name, "seed": seed, "env": {"id": env_id, **(env or {})},
-                     "budget": {"timesteps": 1}}, "synthetic")
+                     "es": es or {}, "budget": {"timesteps": 1}}, "synthetic")
     run = root / name / f"seed-{seed}"
     run.mkdir(parents=True)
     (run / "job.toml").write_text(to_toml(spec))
@@ -83,6 +84,45 @@ def test_mean_curve_and_crossings_are_hand_computed(tmp_path):
             "25%, InvertedPendulum (ip) 50%") in layout and "InvertedPendulum (ip) 100%" in layout
     assert "| independent |" in layout and "'pair seeds'" in layout
     assert not out.warnings
+
+
+def test_a_reward_shifted_job_is_the_second_table_and_other_rows_repeat_table_1(tmp_path):
+    # faithful Hopper and InvertedPendulum; a shifted Hopper: Table 1 keeps the faithful rows
+    # only, the beyond table has the shifted Hopper and InvertedPendulum's row again
+    fake_run(tmp_path, 0, [(1_000_000, 1000.0), (2_000_000, 1000.0)], "Hopper-v5", "hopper")
+    fake_run(tmp_path, 0, [(1_000_000, 1877.45), (2_000_000, 3403.46)], "Hopper-v5",
+             "hopper-beyond", es={"reward_shift": 1.0})
+    fake_run(tmp_path, 0, [(100_000, 300.0), (200_000, 1000.0)])
+    out = report.build(tmp_path)
+    faithful = read_csv(tmp_path / "report" / "table1_layout.csv")
+    beyond = read_csv(tmp_path / "report" / "table1_beyond_layout.csv")
+    assert [r["environment (job)"] for r in faithful] == ["Hopper (hopper)",
+                                                          "InvertedPendulum (ip)"]
+    assert [(r["environment (job)"], r["differs from the paper"]) for r in beyond] == [
+        ("Hopper (hopper-beyond)", "es.reward_shift = 1"),
+        ("InvertedPendulum (ip)", "nothing (Table 1's row)")]
+    assert beyond[1] == {**faithful[1], "differs from the paper": "nothing (Table 1's row)"}
+    # hand-computed: 877.45 (25 %) lies below the first point, so the curve's first
+    # timesteps, 1,000,000 / 729,000 = 1.37; 100 % (3,403.46) at 2,000,000 / 4,560,000 = 0.44
+    assert beyond[0]["ours 25%"] == "1.37 (1.37–1.37)" and beyond[0]["ours 100%"] == (
+        "0.44 (0.44–0.44)") and faithful[0]["ours 25%"] == "1.37 (1.37–1.37)"
+    assert faithful[0]["ours 50%"] == "—" and beyond[0][REACHING] == "1 of 1"
+    runs = read_csv(tmp_path / "report" / "table1_runs.csv")
+    assert {r["job"] for r in runs} == {"hopper", "ip"}
+    assert [r["job"] for r in read_csv(tmp_path / "report" / "table1_beyond_runs.csv")] == [
+        "hopper-beyond"]
+    index = (tmp_path / "report" / "index.md").read_text()
+    assert "table1_beyond.md" in index and "table1-beyond-grid.png" in index
+    assert (tmp_path / "report" / "figures" / "table1-beyond-grid.svg").is_file()
+    assert [t.title for t in out.tables if t.rows][3].startswith("Table 1, es beyond the paper")
+
+
+def test_without_a_departure_there_is_no_second_table(tmp_path):
+    fake_run(tmp_path, 0, [(100_000, 300.0), (200_000, 1000.0)])
+    out = report.build(tmp_path)
+    assert not (tmp_path / "report" / "table1_beyond.md").exists()
+    assert not out.tables.beyond.rows and "beyond" not in (
+        tmp_path / "report" / "index.md").read_text()
 
 
 def test_a_run_without_evaluation_rows_is_skipped_with_a_warning(tmp_path):

@@ -27,10 +27,13 @@ class Tables:
     table1_runs: Table
     table2: Table
     table2_runs: Table
+    beyond_detail: Table  # the second Table 1, es beyond the paper (no rows: none trained)
+    beyond: Table
+    beyond_runs: Table
 
     def __iter__(self):
-        return iter((self.table1_detail, self.table1, self.table1_runs, self.table2,
-                     self.table2_runs))
+        return iter((self.table1_detail, self.table1, self.table1_runs, self.beyond_detail,
+                     self.beyond, self.beyond_runs, self.table2, self.table2_runs))
 
 
 @dataclass
@@ -71,12 +74,18 @@ def _build(results_dir: Path, out_dir: Path, command: str, videos: bool,
         raise UsageError(f"{results_dir}: no runs found (a run is a directory with job.toml and "
                          "progress.csv)")
     curves = tables.curves_of(groups, warnings)
-    t1 = tables.table1(curves)
+    all_t1 = tables.table1(curves)
+    t1, beyond = tables.faithful_table1(all_t1), tables.beyond_table1(all_t1)
+    t1_runs = tables.runs_of(groups, paper.levels_for)
     named = Tables(
         table1_detail=text.table1_detail(t1),
         table1=text.table1_layout(t1),
         table1_runs=text.runs_table("Table 1 runs: cost and results of each run",
-                                    tables.runs_of(groups, paper.levels_for), text.RUNS_NOTE),
+                                    [r for r in t1_runs if not r.reward_shift], text.RUNS_NOTE),
+        beyond_detail=text.table1_detail(beyond, beyond=True),
+        beyond=text.table1_layout(beyond, beyond=True),
+        beyond_runs=text.runs_table(f"{text.BEYOND_TITLE}, runs: cost and results of each run",
+                                    [r for r in t1_runs if r.reward_shift], text.RUNS_NOTE),
         table2=text.table2_scores(tables.table2(groups, warnings), _atari_cores(groups)),
         table2_runs=text.runs_table("Table 2 runs: cost and results of each run",
                                     tables.runs_of(groups, paper.atari_for),
@@ -91,13 +100,23 @@ def _build(results_dir: Path, out_dir: Path, command: str, videos: bool,
     if t1:
         files += [_write(out_dir / "table1_layout.csv", text.csv_text(named.table1)),
                   _write(out_dir / "table1_runs.csv", text.csv_text(named.table1_runs))]
+    if beyond:
+        files += [_write(out_dir / "table1_beyond.md", "\n".join(
+            text.markdown(t) for t in (named.beyond_detail, named.beyond, named.beyond_runs))),
+                  _write(out_dir / "table1_beyond.csv", text.csv_text(named.beyond_detail)),
+                  _write(out_dir / "table1_beyond_layout.csv", text.csv_text(named.beyond)),
+                  _write(out_dir / "table1_beyond_runs.csv", text.csv_text(named.beyond_runs))]
     files.append(_write(out_dir / "table2_runs.csv", text.csv_text(named.table2_runs)))
-    figures = plot_grid(curves, out_dir) + plot_curves(curves, out_dir)
+    figures = plot_grid(tables.curves_of_rows(t1), out_dir)
+    if beyond:
+        figures += plot_grid(tables.curves_of_rows(beyond), out_dir, "table1-beyond-grid",
+                             "es beyond the paper", {r.env_id: (r.name, r.curve) for r in t1})
+    figures += plot_curves(curves, out_dir)
     skip_figures = plot_frame_skip(skip_sets, out_dir)
     clips = render_videos(video_runs(groups, warnings), out_dir, warnings) if videos else {}
     files += figures + skip_figures + [gif for gif, _ in clips.values()]
     files.append(_index(out_dir, results_dir, figures, command, len(runs),
-                        clips, skip_figures))
+                        clips, skip_figures, bool(beyond)))
     return Report(named, files, warnings)
 
 
@@ -131,7 +150,7 @@ def _video_cell(video: tuple[Path, str] | None) -> str:
 
 def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, n_runs: int,
            videos: dict[str, tuple[Path, str]] | None = None,
-           skip_figures: list[Path] | None = None) -> Path:
+           skip_figures: list[Path] | None = None, beyond: bool = False) -> Path:
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "# es report", "",
@@ -140,6 +159,9 @@ def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, 
         "- [Table 1](table1.md) ([CSV](table1.csv)): MuJoCo, ES timesteps to reach TRPO's score "
         "at 25/50/75/100 % of its progress, against the paper's Table 3, and what each run "
         "cost ([runs CSV](table1_runs.csv)).",
+        *(["- [Table 1, es beyond the paper](table1_beyond.md) ([CSV](table1_beyond.csv)): the "
+           "same, for the runs trained with a measured departure from the paper's method, each "
+           "other environment repeating Table 1's row."] if beyond else []),
         "- [Table 2](table2.md) ([CSV](table2.csv)): Atari final scores against the paper's "
         "Table 2 (from each run's `evaluation.json`, written by `es evaluate`), and what each "
         "run cost ([runs CSV](table2_runs.csv)).", "",

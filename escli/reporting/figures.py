@@ -92,10 +92,13 @@ def _draw_group(ax, curve: Curve, env_id: str, seeds: bool) -> None:
     ax.grid(alpha=0.3)
 
 
-def plot_grid(curves, out_dir: Path) -> list[Path]:
-    """All Table 1 environments in one 2 × 3 figure (for the README)."""
+def plot_grid(curves, out_dir: Path, stem: str = "table1-grid",
+              title: str = "es on this machine", baseline=None) -> list[Path]:
+    """All Table 1 environments in one 2 × 3 figure (for the README), one group each.
+    `baseline`: other curves by env id, drawn as a grey dashed mean where their group differs
+    (the second Table 1 shows the faithful mean beside its own)."""
     plt = _pyplot()
-    by_env = {key[1]: c for key, c in curves.items() if paper.levels_for(key[1])}
+    by_env = {key[1]: (key[0], c) for key, c in curves.items() if paper.levels_for(key[1])}
     if not by_env:
         return []
     order = list(dict.fromkeys(lv.gym_id for lv in paper.table3()))  # the paper's rows
@@ -106,13 +109,17 @@ def plot_grid(curves, out_dir: Path) -> list[Path]:
             ax.set_xticks([])
             ax.set_yticks([])
             continue
-        curve = by_env[env_id]
+        name, curve = by_env[env_id]
         _draw_group(ax, curve, env_id, seeds=True)
-        ax.set_title(f"{env_id} ({text.seeds(len(curve.runs))})", fontsize=10)
+        other = (baseline or {}).get(env_id)
+        if other is not None and other[0] != name:
+            ax.plot(other[1].t_g, other[1].mean_g, lw=1.5, ls="--", color="tab:gray",
+                    label=f"'{other[0]}' mean ({text.seeds(len(other[1].runs))})")
+        ax.set_title(f"{env_id}: '{name}' ({text.seeds(len(curve.runs))})", fontsize=10)
         ax.legend(fontsize=6, loc="lower right")
-    fig.suptitle("es on this machine: evaluation return against timesteps, with the levels of "
-                 "the paper's Table 1")
-    return _save_figure(fig, out_dir, "table1-grid")
+    fig.suptitle(f"{title}: evaluation return against timesteps, with the levels of the "
+                 "paper's Table 1")
+    return _save_figure(fig, out_dir, stem)
 
 
 def plot_frame_skip(sets, out_dir: Path) -> list[Path]:

@@ -55,6 +55,7 @@ class Run:
     changed: list[tuple[int, str]] = field(default_factory=list)
     pairs: int = 0  # es.population: antithetic pairs per update
     theta0_eval: float | None = None  # row 0's evaluation: θ₀, before any update
+    reward_shift: float = 0.0  # es.reward_shift: 0 is the paper's method (Table 1)
 
     @property
     def timesteps_k(self) -> np.ndarray:
@@ -92,7 +93,8 @@ def load_run(run_dir: Path) -> Run:
                frame_skip=spec.env.frames_per_step, changed=accepted_changes(run_dir),
                pairs=spec.es.population,
                theta0_eval=next((float(r["eval_return_mean"]) for r in rows[:1]
-                                 if r["iteration"] == "0" and r.get("eval_return_mean")), None))
+                                 if r["iteration"] == "0" and r.get("eval_return_mean")), None),
+               reward_shift=spec.es.reward_shift)
 
 
 def find_runs(results_dir: Path, warnings: list[str]) -> list[Run]:

@@ -7,6 +7,10 @@ seed covers (so the mean ends where the shortest seed ends). The mean curve is t
 piecewise linear, and the timesteps at which it first reaches a TRPO score is found exactly by
 interpolating inside the segment where it crosses. Each seed's own crossing (on its own whole
 curve) gives the spread beside the mean's ratio and the count of seeds that reach a level.
+
+Two Table 1s: the faithful one, of the groups trained with the paper's method, and "es beyond
+the paper", of the groups trained with a measured departure from it (today: es.reward_shift),
+each environment without one repeating its faithful row (`beyond_table1`).
 """
 
 from __future__ import annotations
@@ -109,6 +113,16 @@ class Table1Row:
         return "/".join(sorted({r.pair_seeds for r in self.curve.runs}))
 
     @property
+    def reward_shifts(self) -> tuple[float, ...]:
+        """The es.reward_shift values of the row's runs (0 alone: the paper's method)."""
+        return tuple(sorted({r.reward_shift for r in self.curve.runs}))
+
+    @property
+    def beyond(self) -> bool:
+        """Trained with a departure from the paper's method (a reward shift)."""
+        return self.reward_shifts != (0.0,)
+
+    @property
     def success(self) -> tuple[int, int]:
         """(seeds that reach TRPO's final score within their budget, seeds)."""
         return self.levels[-1].reached, len(self.curve.runs)
@@ -129,6 +143,29 @@ def table1(curves: dict[tuple[str, str], Curve]) -> list[Table1Row]:
                         tuple(first_crossing(r.timesteps_k, r.eval_k, lv.trpo_score) for r in runs))
             for lv in levels]))
     return rows
+
+
+def faithful_table1(rows: list[Table1Row]) -> list[Table1Row]:
+    """Table 1 proper: the rows trained with the paper's method."""
+    return [r for r in rows if not r.beyond]
+
+
+def beyond_table1(rows: list[Table1Row]) -> list[Table1Row]:
+    """The second Table 1, es beyond the paper: per environment its rows trained with a
+    departure from the paper's method, or, where it has none, its faithful rows again; empty
+    when no row departs (then there is no second table). In the paper's row order."""
+    if not any(r.beyond for r in rows):
+        return []
+    departed = {r.env_id for r in rows if r.beyond}
+    chosen = [r for r in rows if r.beyond == (r.env_id in departed)]
+    order = list(dict.fromkeys(lv.gym_id for lv in paper.table3()))
+    return sorted(chosen, key=lambda r: (order.index(r.env_id) if r.env_id in order
+                                         else len(order), r.name))
+
+
+def curves_of_rows(rows: list[Table1Row]) -> dict[tuple[str, str], Curve]:
+    """The curves of a Table 1's rows, keyed as `curves_of` keys them."""
+    return {(r.name, r.env_id): r.curve for r in rows}
 
 
 @dataclass(frozen=True)

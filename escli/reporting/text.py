@@ -34,6 +34,14 @@ SPREAD_NOTE = ("'ours': the ratio of the seeds' mean curve, then in brackets the
                "never reached it within its budget), so a mean that hides a split shows one. "
                "'seeds reaching TRPO's final score': how many seeds reach the 100 % level at all "
                "within the budget, k of n, as ARS (Mania et al. 2018) reports it.")
+BEYOND_COLUMN = "differs from the paper"
+BEYOND_TITLE = "Table 1, es beyond the paper"
+BEYOND_NOTE = ("es beyond the paper: the rows trained with a departure from the paper's method "
+               "that docs/ablations.md measured (its 'differs from the paper' column names it; "
+               "jobs/beyond/ has the jobs, each header says why); an environment without one "
+               "repeats Table 1's row. Scores are the environment's own reward throughout (a "
+               "reward shift changes only how training rollouts are ranked), so the ratios "
+               "compare with Table 1's and the paper's.")
 RUN_COLUMNS = ["job", "env", "seed", "timesteps", "budget", "wall-clock (min)",
                "final evaluation (es evaluate)", "best training evaluation", "machine"]
 T2_COLUMNS = ["game", "job", "seeds", "our score", "θ₀'s score", "eval episodes",
@@ -93,15 +101,25 @@ def _ours(lr: LevelResult) -> str:
     return steps(lr.hit)
 
 
-def table1_detail(rows: list[Table1Row]) -> Table:
+def _departure(row: Table1Row) -> str:
+    """The beyond table's 'differs from the paper' cell."""
+    if not row.beyond:
+        return "nothing (Table 1's row)"
+    return "es.reward_shift = " + "/".join(f"{x:g}" for x in row.reward_shifts)
+
+
+def table1_detail(rows: list[Table1Row], beyond: bool = False) -> Table:
+    """Every level of every row; `beyond`: the second table, with the departure named."""
     out = [[f"{lr.level.env} ({row.name})", f"{lr.level.progress_pct}%",
             f"{lr.level.trpo_score:.2f}", steps(lr.level.trpo_timesteps),
             steps(lr.level.es_timesteps), f"{lr.level.ratio:.2f}", _ours(lr), _ratio(lr.ratio),
             str(len(row.curve.runs)), f"{lr.reached} of {len(lr.seed_hits)}",
-            "{} ({})".format(*_spread(lr)), row.pair_seeds]
+            "{} ({})".format(*_spread(lr)), row.pair_seeds, *[_departure(row)] * beyond]
            for row in rows for lr in row.levels]
-    return Table("Table 1 (detail, as the paper's Table 3): timesteps to reach TRPO's score",
-                 T1_COLUMNS, out, [paper.PAPER_TIMESTEPS_NOTE, SPREAD_NOTE, PAIR_SEEDS_NOTE])
+    title = "(detail, as the paper's Table 3): timesteps to reach TRPO's score"
+    notes = [paper.PAPER_TIMESTEPS_NOTE, SPREAD_NOTE, PAIR_SEEDS_NOTE]
+    return Table(f"{BEYOND_TITLE if beyond else 'Table 1'} {title}",
+                 T1_COLUMNS + [BEYOND_COLUMN] * beyond, out, [BEYOND_NOTE] * beyond + notes)
 
 
 def worse_levels(rows: list[Table1Row]) -> list[str]:
@@ -110,16 +128,19 @@ def worse_levels(rows: list[Table1Row]) -> list[str]:
             for row in rows for lr in row.levels if lr.worse_than_paper()]
 
 
-def table1_layout(rows: list[Table1Row]) -> Table:
+def table1_layout(rows: list[Table1Row], beyond: bool = False) -> Table:
+    """The paper's Table 1 layout; `beyond`: the second table, with the departure named."""
     out = [[f"{row.levels[0].level.env} ({row.name})",
             *[f"{lr.level.ratio:.2f}" for lr in row.levels],
             *[_ours_ratio(lr) for lr in row.levels], "{} of {}".format(*row.success),
-            row.pair_seeds] for row in rows]
+            row.pair_seeds, *[_departure(row)] * beyond] for row in rows]
     worse = worse_levels(rows)
     worse_note = ([f"Levels where our ratio is above the paper's or not reached: "
                    f"{', '.join(worse)}."] if worse else [])
-    return Table("Table 1: ratio of ES timesteps to TRPO timesteps", T1_LAYOUT, out,
-                 [paper.PAPER_TIMESTEPS_NOTE, SPREAD_NOTE, PAIR_SEEDS_NOTE, *worse_note])
+    return Table(f"{BEYOND_TITLE if beyond else 'Table 1'}: ratio of ES timesteps to TRPO "
+                 "timesteps", T1_LAYOUT + [BEYOND_COLUMN] * beyond, out,
+                 [BEYOND_NOTE] * beyond
+                 + [paper.PAPER_TIMESTEPS_NOTE, SPREAD_NOTE, PAIR_SEEDS_NOTE, *worse_note])
 
 
 def runs_table(title: str, runs: list[Run], note: str) -> Table:
