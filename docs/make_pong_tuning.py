@@ -9,6 +9,10 @@ or better) within a few hours of this machine, before the long Pong run. Each va
 one thing of the shipped job (population, σ, learning rate, training cap, network); all run
 `BUDGET` agent steps on tuning seed 100, never reported in Table 2. Runs go to
 docs/pong-tuning-runs/<variant>/pong/seed-100/ (job.toml and progress.csv are committed).
+
+Issue 24 then asks whether the chosen setting, shared by every jobs/atari/ job, also learns on
+a second game: `jobs/atari/<CHECK_GAME>.toml` as generated, tuning seed 100, `CHECK_BUDGET`
+agent steps, into docs/pong-tuning-runs/second-game/ (the page's last section).
 """
 
 from __future__ import annotations
@@ -22,7 +26,8 @@ from _generated import advance, finished, main, rows, write_page
 from escli import rundir
 
 ROOT = Path(__file__).resolve().parent.parent
-OUT = ROOT / "docs" / "pong-tuning-runs"
+DOCS_DIR = ROOT / "docs"
+OUT = DOCS_DIR / "pong-tuning-runs"
 SEED = 100
 BUDGET = 1_000_000  # agent steps per run (4 M frames): about 15-20 minutes here
 FIXED = {"eval.every": "5", "eval.episodes": "2", "checkpoint.every": "5", "checkpoint.keep": "1",
@@ -44,13 +49,23 @@ VARIANTS = {  # name → (what changes, overrides of jobs/pong.toml)
 }
 
 
+CHECK_GAME = "breakout"  # the second game: the first of Mnih et al.'s seven after Beam Rider
+CHECK_BUDGET = 2_000_000  # agent steps (8 M frames), twice the variants': about 15 minutes here
+CHECK_OUT = OUT / "second-game"
+
+
 def run_dir(variant: str) -> Path:
     return rundir.run_dir_for("pong", SEED, OUT / variant)
+
+
+def check_dir() -> Path:
+    return rundir.run_dir_for(f"atari-{CHECK_GAME}", SEED, CHECK_OUT)
 
 
 def run_all() -> None:
     for variant, (_, sets) in VARIANTS.items():
         advance("pong", SEED, OUT / variant, {**FIXED, **sets}, BUDGET)
+    advance(f"atari/{CHECK_GAME}", SEED, CHECK_OUT, {"checkpoint.keep": "1"}, CHECK_BUDGET)
 
 
 def _mean(values: list[float]) -> str:
@@ -92,7 +107,37 @@ def write() -> Path:
                      f"{_mean(means[:10])} / {_mean(means[-10:])} | "
                      f"{norms[0]:.0f} → {norms[-1]:.0f} | "
                      f"{float(progress[-1]['time_s']) / 60:.0f} |")
-    return write_page("pong-tuning", lines)
+    return write_page("pong-tuning", lines, check_section())
+
+
+def check_section() -> list[str]:
+    """The second-game check: the shared jobs/atari/ setting on another game, measured alike."""
+    path = check_dir()
+    lines = ["", f"## The shared setting on a second game: {CHECK_GAME}, tuning seed {SEED}", "",
+             f"`jobs/atari/{CHECK_GAME}.toml` exactly as `jobs/make_atari_jobs.py` generates it "
+             "(the setting every jobs/atari/ job shares: 10 pairs, σ 0.005, Adam 0.003, cap "
+             f"5,000, A3C with VBN), on tuning seed {SEED}, for {CHECK_BUDGET:,} agent steps "
+             f"({4 * CHECK_BUDGET:,} frames); run by `python docs/make_pong_tuning.py run` into "
+             "`docs/pong-tuning-runs/second-game/`. Evaluations are 2 episodes every 10 updates, "
+             "as in the job; θ₀'s is the untrained network's.", "",
+             "| game | updates | θ₀'s evaluation | last eval | best eval | population mean, "
+             "first / last 10 updates | θ norm | wall (min) |", "|---|---|---|---|---|---|---|---|"]
+    if not rundir.progress_file(path).is_file():
+        return [*lines, f"| {CHECK_GAME} | not run yet | | | | | | |"]
+    progress = rows(path)
+    evals, means = _column(progress, "eval_return_mean"), _column(progress, "return_mean")
+    norms = _column(progress, "theta_norm")
+    done = "" if finished(path, CHECK_BUDGET) else " (unfinished)"
+    theta0 = progress[0]["eval_return_mean"] if progress[0]["iteration"] == "0" else ""
+    lines.append(f"| {CHECK_GAME}{done} | {progress[-1]['iteration']} | "
+                 f"{f'{float(theta0):.1f}' if theta0 else '—'} | "
+                 f"{f'{evals[-1]:.1f}' if evals else '—'} | {f'{max(evals):.1f}' if evals else '—'} | "
+                 f"{_mean(means[:10])} / {_mean(means[-10:])} | {norms[0]:.0f} → {norms[-1]:.0f} | "
+                 f"{float(progress[-1]['time_s']) / 60:.0f} |")
+    reading = DOCS_DIR / "pong-tuning-second-game.md"
+    if reading.is_file():
+        lines += ["", reading.read_text(encoding="utf-8").rstrip()]
+    return lines
 
 
 if __name__ == "__main__":
