@@ -38,6 +38,8 @@ ORDER += [(job, seed) for seeds in (range(3), range(3, 6)) for seed in seeds
 BEYOND = [(f"beyond/{job}", seed) for seed in range(6) for job in ("hopper", "walker2d")]
 TABLES = {"faithful": ORDER, "beyond": BEYOND}
 TABLE2 = ("pong", 0)  # results/table2.py's run (its own budget), shown by `status` too
+GAMES = [(f"atari/{game}", 0) for game in ("beam_rider", "breakout", "enduro", "qbert",
+                                           "seaquest", "space_invaders", "pong")]  # table2.py
 
 
 def run_dir(job: str, seed: int, out: Path) -> Path:
@@ -95,7 +97,7 @@ def advance(job: str, seed: int, out: Path, timesteps: int | None = None) -> Pat
 
 
 def status(out: Path) -> None:
-    for job, seed in [*ORDER, *BEYOND, TABLE2]:
+    for job, seed in [*ORDER, *BEYOND, *GAMES, TABLE2]:
         run = run_dir(job, seed, out)
         where = run.relative_to(out)
         if not rundir.progress_file(run).is_file():

@@ -119,14 +119,22 @@ def atari() -> list[str]:
                   "| " + " | ".join(T2) + " |", "|" + "---|" * len(T2),
                   *["| " + " | ".join(r[c] for c in T2) + " |" for r in rows]]
         stems = dict.fromkeys(curve_stem(r["job"], r["env"]) for r in _rows("table2_runs.csv"))
-        lines += ["", *[f"![{s}](results/report/figures/{s}.png)" for s in stems
-                        if (REPORT / "figures" / f"{s}.png").is_file()]]
+        lines += ["", "Each game's curve (evaluations and the population's mean return per "
+                  "update) and, where `es report --videos` made one, a GIF of its best.npz:", "",
+                  *[f"![{s}](results/report/figures/{s}.png)" + _gif(s) for s in stems
+                    if (REPORT / "figures" / f"{s}.png").is_file()]]
     figures = sorted((REPORT / "figures").glob("figure2-*.png"))
     if figures:
         lines += ["", "The paper's Figure 2 (frame skip 1-4 at equal weight updates; "
                   "`python results/figure2.py run`, drawn by `es report`):", "",
                   *[f"![{f.stem}](results/report/figures/{f.name})" for f in figures]]
     return lines
+
+
+def _gif(stem: str) -> str:
+    """The group's GIF beside its curve (same line), if the report has one."""
+    gif = REPORT / "figures" / f"{stem}.gif"
+    return f" ![{stem} video](results/report/figures/{gif.name})" if gif.is_file() else ""
 
 
 def main() -> None:

@@ -330,15 +330,23 @@ def test_table2_human_normalised_scores_their_median_and_theta0(tmp_path):
                                           + "\n")  # the evaluation is row 0: θ₀'s
         (run / "evaluation.json").write_text(json.dumps(
             {"return_mean": score, "episodes": 10, "training_frames": 40_000_000}))
+    long = fake_run(tmp_path, 0, [(1000, -20.5)], env_id="ALE/Pong-v5", name="pong-long")
+    (long / "evaluation.json").write_text(json.dumps(  # Pong again, longer: not in the median
+        {"return_mean": 14.6, "episodes": 10, "training_frames": 120_000_000}))
     report.build(tmp_path)
-    by_game = {r["game"]: r for r in read_csv(tmp_path / "report" / "table2.csv")}
+    table = read_csv(tmp_path / "report" / "table2.csv")
+    assert [(r["job"], r["ours, human-normalised"]) for r in table if r["game"] == "Pong"] == [
+        ("pong", "0.41"), ("pong-long", "1.00")]
+    by_game = {r["game"]: r for r in table if r["job"] != "pong-long"}
     assert [(by_game[g]["θ₀'s score"], by_game[g]["ours, human-normalised"],
              by_game[g]["ES (paper), human-normalised"]) for g in ("Pong", "Breakout")] == [
         ("-20.5", "0.41", "1.18"), ("1.5", "0.40", "0.27")]
     assert by_game["Pong"]["of the paper's frames"] == "4.0%"
     md = (tmp_path / "report" / "table2.md").read_text()
-    assert "Median human-normalised score over the 2 games above: ours 0.41, the paper's ES 0.73" in md
-    assert "4% of its 1,000,000,000 frames per game" in md and "against its 5,000" in md
+    assert ("Median human-normalised score over the 2 games above: ours 0.41, the paper's ES 0.73 "
+            "on the same games (one row per game: of a game's several rows, the one trained on "
+            "the fewest frames).") in md
+    assert "4%–12% of its 1,000,000,000 frames per game" in md and "against its 5,000" in md
 
 
 def test_the_random_and_human_scores_cover_every_table2_game_and_match_the_shared_csv():

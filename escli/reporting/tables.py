@@ -194,8 +194,13 @@ class Table2Row:
 
 
 def median_human_normalised(rows: list[Table2Row]) -> tuple[int, float, float] | None:
-    """(games, our median, the paper's ES median) over the games where both are known."""
-    both = [(r.human_normalised, r.paper_human_normalised) for r in rows
+    """(games, our median, the paper's ES median) over the games where both are known, one
+    row per game: where a game has several (a longer run of it beside the shared budget's), the
+    one trained on the fewest frames, so every game counts once and at the same budget."""
+    per_game: dict[str, Table2Row] = {}
+    for r in sorted(rows, key=lambda r: r.frames):
+        per_game.setdefault(r.ref.ale_id, r)
+    both = [(r.human_normalised, r.paper_human_normalised) for r in per_game.values()
             if r.human_normalised is not None and r.paper_human_normalised is not None]
     if not both:
         return None

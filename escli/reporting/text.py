@@ -186,7 +186,10 @@ def table2_scores(rows: list[Table2Row], cores: Sequence[int] = ()) -> Table:
     if median is not None:
         n, ours, theirs = median
         notes.append(f"Median human-normalised score over the {n} game{'s' * (n != 1)} above: "
-                     f"ours {ours:.2f}, the paper's ES {theirs:.2f} on the same games.")
+                     f"ours {ours:.2f}, the paper's ES {theirs:.2f} on the same games"
+                     + (" (one row per game: of a game's several rows, the one trained on the "
+                        "fewest frames)." if len({r.ref.ale_id for r in rows}) < len(rows)
+                        else "."))
     if rows:
         frames = [r.frames / paper.PAPER_ATARI_FRAMES for r in rows]
         per_update = sorted({e for r in rows for e in r.episodes_per_update})
