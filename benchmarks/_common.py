@@ -53,15 +53,6 @@ def timed(fn, repeat: int = 3) -> float:
     return statistics.median(times)
 
 
-class _Quiet:
-    """A reporter that shows nothing: benchmarks read the run's own progress.csv."""
-
-    def start(self, info): ...
-    def iteration(self, row, counters): ...
-    def warn(self, message): ...
-    def finish(self, summary): ...
-
-
 def es_run_rows(env_id: str, workers: int, seconds: float, population: int,
                 iterations: int = 0) -> list[dict]:
     """progress.csv rows of an `es train` run of `seconds` wall time, or of `iterations`
@@ -70,6 +61,7 @@ def es_run_rows(env_id: str, workers: int, seconds: float, population: int,
     import csv
     import tempfile
 
+    from escli.runlog import SilentReporter
     from escli.spec import validate
     from escli.training import run_dir_for, start_run
 
@@ -79,7 +71,7 @@ def es_run_rows(env_id: str, workers: int, seconds: float, population: int,
                      "workers": {"count": workers}, "eval": {"every": 0, "initial": False},
                      "checkpoint": {"every": 10**9}}, "benchmark")
     with tempfile.TemporaryDirectory() as out:
-        start_run(spec, Path(out), _Quiet())
+        start_run(spec, Path(out), SilentReporter())
         with open(run_dir_for(spec, Path(out)) / "progress.csv") as f:
             return list(csv.DictReader(f))
 

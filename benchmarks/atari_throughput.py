@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import _Quiet, print_table, process_rate, save, steady_rate  # noqa: E402
+from _common import print_table, process_rate, save, steady_rate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 JOB = ROOT / "jobs" / "pong.toml"
@@ -141,6 +141,7 @@ def loops(kind: str, workers: int, seconds: float, smoke: bool) -> float:
 def es_rate(workers: int, seconds: float, smoke: bool) -> float:
     import csv
 
+    from escli.runlog import SilentReporter
     from escli.spec import override
     from escli.training import run_dir_for, start_run
 
@@ -148,7 +149,7 @@ def es_rate(workers: int, seconds: float, smoke: bool) -> float:
                                      "eval.every": 0, "eval.initial": False,
                                      "checkpoint.every": 10**9, "workers.count": workers})
     with tempfile.TemporaryDirectory() as out:
-        start_run(spec, Path(out), _Quiet())
+        start_run(spec, Path(out), SilentReporter())
         with open(run_dir_for(spec, Path(out)) / "progress.csv") as f:
             return steady_rate(list(csv.DictReader(f)))
 

@@ -9,7 +9,7 @@ from contextlib import nullcontext
 from pathlib import Path
 
 from escli import rundir
-from escli.runlog import ProgressLog
+from escli.runlog import ProgressLog, SilentReporter
 
 DOCS = Path(__file__).resolve().parent
 
@@ -22,15 +22,6 @@ def rows(run: Path) -> list[dict[str, str]]:
 def finished(run: Path, budget: int) -> bool:
     """Whether the run has trained for `budget` timesteps."""
     return rundir.progress_file(run).is_file() and int(rows(run)[-1]["timesteps"]) >= budget
-
-
-class _Quiet:
-    """What a page's runs report: nothing (their progress.csv is the record)."""
-
-    def start(self, info): ...
-    def iteration(self, row, counters): ...
-    def warn(self, message): print(f"warning: {message}", flush=True)
-    def finish(self, summary): ...
 
 
 def advance(job: str, seed: int, out: Path, sets: dict[str, str], timesteps: int,
@@ -47,7 +38,7 @@ def advance(job: str, seed: int, out: Path, sets: dict[str, str], timesteps: int
     run = rundir.run_dir_for(spec.name, seed, out)
     if not finished(run, timesteps):
         print(f"{run.relative_to(root)}: {'resume' if started(run) else 'train'}", flush=True)
-    return sweep_advance(spec, out, lambda: nullcontext(_Quiet()), workers)
+    return sweep_advance(spec, out, lambda: nullcontext(SilentReporter(warnings=True)), workers)
 
 
 def started(run: Path) -> bool:

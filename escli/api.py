@@ -21,7 +21,7 @@ import numpy as np
 
 from escli import es as _es
 from escli.errors import SpecError, UsageError
-from escli.runlog import Reporter, Summary
+from escli.runlog import Reporter, SilentReporter, Summary
 from escli.spec import ESSpec, JobSpec
 
 
@@ -43,18 +43,9 @@ class RunResult:
                    s.stopped_by)
 
 
-class _Silent:
-    """The reporter of a library call: shows nothing (pass `reporter=` to see rows)."""
-
-    def start(self, info) -> None: ...
-    def iteration(self, row, counters) -> None: ...
-    def warn(self, message: str) -> None: ...
-    def finish(self, summary) -> None: ...
-
-
 def _reporters(reporter: Reporter | Callable[[], AbstractContextManager[Reporter]] | None):
     if reporter is None:
-        return lambda: nullcontext(_Silent())
+        return lambda: nullcontext(SilentReporter())
     if callable(reporter) and not hasattr(reporter, "iteration"):
         return reporter
     return lambda: nullcontext(reporter)

@@ -116,6 +116,24 @@ class Reporter(Protocol):
     def finish(self, summary: Summary) -> None: ...
 
 
+class SilentReporter:
+    """A Reporter that shows nothing (the run's progress.csv is its record): the library
+    API's default, and the benchmarks' and generated pages' runs. `warnings`: still print
+    each warning, one line on stdout."""
+
+    def __init__(self, warnings: bool = False):
+        self.warnings = warnings
+
+    def start(self, info: RunInfo) -> None: ...
+    def iteration(self, row: dict[str, Any], counters: Counters) -> None: ...
+
+    def warn(self, message: str) -> None:
+        if self.warnings:
+            print(f"warning: {message}", flush=True)
+
+    def finish(self, summary: Summary) -> None: ...
+
+
 def _cell(value: Any) -> str:
     if value is None:
         return ""
