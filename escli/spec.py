@@ -391,7 +391,8 @@ def _check_override_key(parts: list[str], item: str, flag: str = "--set") -> Non
 # does, and `es resume` refuses a change to it unless told to accept it.
 FREE_TABLES = ("budget", "workers", "eval", "checkpoint", "log")
 FREE_KEYS = ("es.noise_cache",  # the cached table holds the same numbers as a computed one
-             "env.module_dir")  # where the same module is found: a moved folder
+             "env.module_dir",  # where the same module is found: a moved folder
+             "name")  # the run's label (its folder when trained; nothing is drawn from it)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ES, RecordingReporter, small_spec
+from conftest import ES, RecordingReporter, latest_theta, small_spec
 from test_robustness import job_file, launch, wait_for_line
 from test_train import final
 
@@ -140,6 +140,23 @@ def test_a_changed_job_file_is_refused_listing_each_key_unless_accepted(tmp_path
     assert [row[2] for row in runs_table.rows] == ["0 (changed at resume: es.sigma at iteration 3)"]
     assert "sigma = 0.05" in CheckpointStore(run / "checkpoints", 1).latest().spec_toml
     assert es("resume", run, "--iterations", "5", "--quiet").returncode == 0  # now the record
+
+
+def test_a_resume_may_rename_a_run_and_its_theta_is_the_unrenamed_ones(tmp_path):
+    """`name` is the run's label, drawn on by nothing: it changes freely (no --accept-changes),
+    is recorded, and the renamed run's θ is the one the unrenamed run reaches."""
+    job = job_file(tmp_path, iterations=2)
+    for out in ("a", "b"):
+        assert es("train", job, "--out", tmp_path / out, "--quiet").returncode == 0
+    run_a, run_b = (tmp_path / out / "robust" / "seed-0" for out in ("a", "b"))
+    r = es("resume", run_a, "--iterations", "3", "--set", "name=renamed", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert es("resume", run_b, "--iterations", "3", "--quiet").returncode == 0
+    assert "name = \"renamed\"" in (run_a / "job.toml").read_text()
+    history = runlog.history(run_a)
+    assert history[0]["changes"]["name"] == ["robust", "renamed"] and history[0]["accepted"] == []
+    assert load_run(run_a).name == "renamed" and load_run(run_a).changed == []
+    assert np.array_equal(latest_theta(run_a), latest_theta(run_b))
 
 
 def test_evaluate_writes_a_record_only_when_none_or_the_same_protocol_or_save(tmp_path):
