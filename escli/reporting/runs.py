@@ -58,6 +58,12 @@ class Run:
     reward_shift: float = 0.0  # es.reward_shift: 0 is the paper's method (Table 1)
 
     @property
+    def beyond(self) -> bool:
+        """Trained with a departure from the paper's method that the report knows of (a
+        reward shift): the second Table 1's, not Table 1's."""
+        return self.reward_shift != 0.0
+
+    @property
     def timesteps_k(self) -> np.ndarray:
         """The evaluation curve's timesteps: the evaluation rows, then `evaluation.json`'s
         training timesteps when the final θ was scored after the last evaluation row."""

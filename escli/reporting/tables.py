@@ -119,8 +119,8 @@ class Table1Row:
 
     @property
     def beyond(self) -> bool:
-        """Trained with a departure from the paper's method (a reward shift)."""
-        return self.reward_shifts != (0.0,)
+        """Trained with a departure from the paper's method (`Run.beyond`)."""
+        return any(r.beyond for r in self.curve.runs)
 
     @property
     def success(self) -> tuple[int, int]:
