@@ -232,3 +232,34 @@ def test_a_gif_above_50_fps_keeps_every_kth_step_at_the_right_speed(tmp_path, pe
         delays = [frame.info["duration"] for frame in ImageSequence.Iterator(gif)]
     assert recorder.frames == kept == len(delays)
     assert set(delays) <= {20, 30} and abs(sum(delays) - 25 * len(delays)) <= 10  # 1/40 s each
+
+
+def test_the_camera_follows_a_hopper_that_has_moved_away():
+    """gymnasium's free camera stays put; the recorder's looks at the tracked body, so a Hopper
+    5 m down the track is still in the picture (its brown pixels), and without it is not."""
+    import gymnasium as gym
+
+    from escli.video.recorder import _following
+
+    video.choose_mujoco_gl()
+    env = gym.make("Hopper-v5", render_mode="rgb_array", width=160, height=120)
+    env.reset(seed=0)
+    u = env.unwrapped
+
+    def brown(frame):  # the Hopper's pixels: red well above blue (floor grey, sky blue-grey)
+        f = frame.astype(int)
+        return int(((f[..., 0] > 80) & (f[..., 0] > 2 * f[..., 2])).sum())
+
+    follow = _following(u)
+    at_start = brown(follow())
+    qpos = u.data.qpos.copy()
+    qpos[0] += 5.0
+    u.set_state(qpos, u.data.qvel.copy())
+    moved = brown(follow())
+    cam = u.mujoco_renderer._get_viewer("rgb_array").cam
+    assert cam.lookat[0] == pytest.approx(u.data.subtree_com[2][0]) and cam.lookat[0] > 4.5
+    cam.lookat[:] = [0.0, 0.0, 1.15]  # the camera gymnasium leaves in place
+    still = brown(u.render())
+    env.close()
+    assert at_start > 50 and moved > 0.5 * at_start and still < 0.05 * at_start, (
+        at_start, moved, still)

@@ -174,7 +174,7 @@ class _RecordingEnv(gym.Wrapper):
 
     def __init__(self, env: gym.Env, recorder: Recorder) -> None:
         super().__init__(env)
-        self._recorder, self._render = recorder, env.unwrapped.render
+        self._recorder, self._render = recorder, _following(env.unwrapped)
         self._limit = recorder.max_steps if recorder.max_steps is not None else math.inf
         self._stride = recorder.stride
         self._end = recorder.episode_limit or math.inf  # rollout() ends the episode there
@@ -193,6 +193,28 @@ class _RecordingEnv(gym.Wrapper):
                                        or terminated or truncated or self._t == self._end):
             self._recorder.capture(self._render, self._episode, self._t, self._ret)
         return obs, reward, terminated, truncated, info
+
+
+def _following(unwrapped: Any):
+    """`unwrapped.render`, for gymnasium's MuJoCo models with a camera that follows the body:
+    before each frame the camera looks at the tracked body's centre of mass (the model's
+    `trackbodyid`, else body 1, its root), at the height the model's camera is set to.
+    gymnasium sets a `trackbodyid` but renders with a free camera, which never moves, so a
+    Hopper that hops walks out of the picture. Only the picture changes."""
+    try:
+        renderer, data = unwrapped.mujoco_renderer, unwrapped.data
+    except AttributeError:  # not gymnasium's MujocoEnv: render it as it is
+        return unwrapped.render
+    body = int((renderer.default_cam_config or {}).get("trackbodyid", 1))
+    if not 0 < body < len(data.subtree_com):
+        return unwrapped.render
+
+    def render():
+        cam = renderer._get_viewer("rgb_array").cam
+        cam.lookat[:2] = data.subtree_com[body][:2]
+        return unwrapped.render()
+
+    return render
 
 
 def _probe_frame(env: gym.Env, env_id: str, light: bool) -> np.ndarray | None:
