@@ -59,20 +59,27 @@ VARIANTS = {  # name → (what changes, the overrides on top of BASE, the jobs i
 }
 FIXED_BUDGETS = (500_000, 1_000_000, 2_000_000)
 
-# The alive-bonus trap (issue 23): the shipped Hopper and Walker2d jobs as they are, against the
-# same jobs with es.reward_shift = 1 (ARS's removal of the survival bonus), longer than the
-# one-choice ablation above because the trap shows late (a policy that stands for 1,000 steps).
+# The longer experiments on Hopper and Walker2d, 10 M timesteps each. The alive-bonus trap
+# (issue 23): the shipped jobs as they are, against the same jobs with es.reward_shift = 1
+# (ARS's removal of the survival bonus), longer than the one-choice ablation above because the
+# trap shows late (a policy that stands for 1,000 steps). Then the population: the shipped jobs
+# (shift-0 is exactly that) against 80 pairs per update at the same timesteps.
 SHIFT_SEEDS = (100, 101, 102)
 SHIFT_BUDGET = 10_000_000
 SHIFT_JOBS = {"hopper": "Hopper-v5", "walker2d": "Walker2d-v5"}
-SHIFTS = {"shift-0": "0", "shift-1": "1"}  # run directory → es.reward_shift
+LONG_VARIANTS = {"shift-0": {"es.reward_shift": "0"},  # run directory → its overrides
+                 "shift-1": {"es.reward_shift": "1"},
+                 "population-80": {"es.population": "80"}}
+SHIFTS = ("shift-0", "shift-1")
+POPULATIONS = ("shift-0", "population-80")  # shift-0: the shipped job, 40 pairs
 SHIFT_LEVELS = (75, 100)  # TRPO's score at these % of its training (table3.csv)
 
 
 def shift_command(variant: str, job: str, seed: int) -> list[str]:
+    sets = [a for k, v in LONG_VARIANTS[variant].items() for a in ("--set", f"{k}={v}")]
     return [ES, "train", f"jobs/{job}.toml", "--seed", str(seed), "--timesteps",
             str(SHIFT_BUDGET), "--out", f"docs/ablation-runs/{variant}", "--workers", "2",
-            "--quiet", "--set", f"es.reward_shift={SHIFTS[variant]}", "--set", "checkpoint.keep=1"]
+            "--quiet", *sets, "--set", "checkpoint.keep=1"]
 
 
 def command(variant: str, job: str, seed: int) -> list[str]:
@@ -89,7 +96,7 @@ def run_dir(variant: str, job: str, seed: int) -> Path:
 
 
 def run_all() -> None:
-    run_shift()
+    run_long()
     for seed in SEEDS:  # interleaved, so a slower stretch of the machine hits every variant
         for job in ENVS:
             for variant in VARIANTS:
@@ -99,14 +106,14 @@ def run_all() -> None:
                         workers=2)
 
 
-def run_shift() -> None:
-    """Train (or resume) each reward-shift run, then score its final θ with `es evaluate`
-    (10 episodes, evaluation.json): seed by seed, so a stopped queue leaves matched pairs."""
+def run_long() -> None:
+    """Train (or resume) each run of the longer experiments, then score its final θ with `es
+    evaluate` (10 episodes, evaluation.json): seed by seed, so a stopped queue leaves matched
+    sets."""
     for seed in SHIFT_SEEDS:
         for job in SHIFT_JOBS:
-            for variant in SHIFTS:
-                path = advance(job, seed, OUT / variant,
-                               {"es.reward_shift": SHIFTS[variant], "checkpoint.keep": "1"},
+            for variant, sets in LONG_VARIANTS.items():
+                path = advance(job, seed, OUT / variant, {**sets, "checkpoint.keep": "1"},
                                SHIFT_BUDGET, workers=2)
                 if not rundir.evaluation_file(path).is_file():
                     print(f"{path.relative_to(ROOT)}: es evaluate --episodes 10", flush=True)
@@ -210,7 +217,7 @@ def write() -> Path:
                 t50 = "not reached" if m["t50"] is None else f"{m['t50']:,}"
                 lines.append(f"| {variant} | {env_id} | {s} | " + " | ".join(cells)
                              + f" | {t50} | {m['wall_s']:,.0f} |")
-    return write_page("ablations", lines, shift_section())
+    return write_page("ablations", lines, shift_section() + population_section())
 
 
 def shift_measures(path: Path, env_id: str) -> dict:
@@ -236,27 +243,50 @@ def _reach(values: list[int | None]) -> str:
 
 def shift_section() -> list[str]:
     """docs/ablations.md's reward-shift part, from the runs finished so far."""
-    lines = ["", "## The alive-bonus trap: `es.reward_shift` 0 against 1", "",
-             "Hopper and Walker2d pay 1 per step for staying healthy, so a policy that stands "
-             "still for 1,000 steps earns about 1,000 whatever it does; two of the four Table 1 "
-             "Hopper seeds end there. ARS (Mania et al. 2018) ranks training rollouts by the "
-             "return less the bonus. Here: the shipped jobs as they are (`shift-0`), against "
-             "the same jobs with `es.reward_shift = 1` (`shift-1`), on tuning seeds "
+    return long_section(
+        "The alive-bonus trap: `es.reward_shift` 0 against 1",
+        "Hopper and Walker2d pay 1 per step for staying healthy, so a policy that stands "
+        "still for 1,000 steps earns about 1,000 whatever it does; two of the four Table 1 "
+        "Hopper seeds end there. ARS (Mania et al. 2018) ranks training rollouts by the "
+        "return less the bonus. Here: the shipped jobs as they are (`shift-0`), against "
+        "the same jobs with `es.reward_shift = 1` (`shift-1`)", SHIFTS, "Hopper, shift 1")
+
+
+def population_section() -> list[str]:
+    """docs/ablations.md's population part (40 against 80 pairs), from the runs finished so far;
+    nothing until a population-80 run has finished."""
+    if not any(finished(run_dir("population-80", job, s), SHIFT_BUDGET)
+               for job in SHIFT_JOBS for s in SHIFT_SEEDS):
+        return []
+    return long_section(
+        "Population: 40 against 80 pairs at the same timesteps",
+        "The paper's ES used about 5,000 pairs per update, ours 40, and the README named the "
+        "population as the likely main reason our sample counts differ from the paper's. "
+        "Here: the shipped jobs (`shift-0` above, 40 pairs), against the same jobs with "
+        "`es.population = 80` (`population-80`: each update takes twice the episodes, so "
+        "there are half as many updates in the same timesteps)", POPULATIONS, "Hopper, 80 pairs")
+
+
+def long_section(title: str, intro: str, variants: tuple[str, ...], example: str) -> list[str]:
+    """One longer experiment's part of docs/ablations.md: per environment, each variant's seeds
+    summarised, then each run."""
+    lines = ["", f"## {title}", "",
+             f"{intro}, on tuning seeds "
              f"{', '.join(map(str, SHIFT_SEEDS))}, {SHIFT_BUDGET:,} timesteps each, 2 workers; "
              "every number below is the environment's own reward. Each run ends with `es "
              "evaluate --episodes 10` of its final θ ('final', and its mean episode length: "
              "1,000 means it never fell). 'reach 75 % / 100 %': seeds whose evaluations "
              "reached TRPO's score at that level of its training (table3.csv), and the mean "
              "timesteps to it over those that did.", "",
-             "Command of one run, e.g. Hopper, shift 1, seed 100:", "", "```sh",
-             " ".join(["es", *shift_command("shift-1", "hopper", 100)[1:]]), "```"]
+             f"Command of one run, e.g. {example}, seed 100:", "", "```sh",
+             " ".join(["es", *shift_command(variants[-1], "hopper", 100)[1:]]), "```"]
     for job, env_id in SHIFT_JOBS.items():
         levels = ", ".join(f"{p} %: {trpo_score(env_id, p):g}" for p in SHIFT_LEVELS)
         lines += ["", f"### {env_id}", "", f"TRPO's scores: {levels}.", "",
                   "| variant | seeds | final: mean (min–max) | mean length | best evaluation | "
                   "reach 75 % | reach 100 % | wall (min) |",
                   "|---|---|---|---|---|---|---|---|"]
-        for variant in SHIFTS:
+        for variant in variants:
             done = [run_dir(variant, job, s) for s in SHIFT_SEEDS
                     if finished(run_dir(variant, job, s), SHIFT_BUDGET)
                     and rundir.evaluation_file(run_dir(variant, job, s)).is_file()]
@@ -273,7 +303,7 @@ def shift_section() -> list[str]:
                 f"{_reach([m['t100'] for m in ms])} | {np.mean([m['wall_s'] for m in ms]) / 60:.1f} |")
         lines += ["", "| variant | seed | final | mean length | best | to 75 % | to 100 % |",
                   "|---|---|---|---|---|---|---|"]
-        for variant in SHIFTS:
+        for variant in variants:
             for seed in SHIFT_SEEDS:
                 path = run_dir(variant, job, seed)
                 if not (finished(path, SHIFT_BUDGET) and rundir.evaluation_file(path).is_file()):
