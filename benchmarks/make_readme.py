@@ -10,7 +10,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ORDER = ("throughput", "scaling", "update", "memory", "atari_forward", "atari_preprocessing",
-         "atari_throughput", "cluster_costs")
+         "atari_throughput", "atari_step_costs", "cluster_costs")
 TARGETS = {
     "throughput": "issue 15's targets at W = 2 with 40 pairs: es/ceiling >= 1.15 on each env, "
                   "es/raw >= 0.90 (its column)",
@@ -20,6 +20,8 @@ TARGETS = {
     "atari_forward": "no target: our im2col CNN against a position-by-position numpy reference",
     "atari_preprocessing": "the environment side alone; the end-to-end target is atari_throughput's",
     "atari_throughput": "issue 15's target: es >= 2x the path it replaced, end to end",
+    "atari_step_costs": "issue 24: a cut is taken only where a piece is above 10 % (and θ "
+                        "stays, or changes once before the Table 2 runs)",
     "cluster_costs": "a model, not a measurement of a cluster: see docs/scaling.md",
 }
 

@@ -13,7 +13,8 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 @pytest.mark.parametrize("name", ["throughput", "scaling", "update", "memory", "atari_forward",
-                                  "atari_preprocessing", "atari_throughput", "cluster_costs"])
+                                  "atari_preprocessing", "atari_throughput", "atari_step_costs",
+                                  "cluster_costs"])
 def test_benchmark_smoke_run(name):
     r = subprocess.run([sys.executable, str(BENCH / f"{name}.py"), "--smoke"],
                        capture_output=True, text=True, timeout=300)
