@@ -6,11 +6,12 @@ on the direct ALE path, single-threaded as a worker is. Proxies time every call 
 forward pass (`act`), of the environment's `reset` and `step`, and, inside `step`, of the
 emulator (`ale.act`, frame-skip calls per agent step); preprocessing is `step` less the
 emulator (screen reads, max-pool, resize, frame stack), the loop is the rollout less its
-forward passes and steps. The ratio is the largest share of the pieces outside the emulator and
-the forward pass: at most what removing that piece altogether would save (issue 24 takes a cut
-only above 10 %, and one that changes θ only before the Table 2 runs start).
+forward passes and steps. Each mode plays the same episodes (the same θs and seeds; the script
+fails if any return or length differs): with every seeded reset reloading the ROM, as
+`AtariEnv.reset` does, and with `AtariDirect`'s restored resets (`atari.SeededReset`). The ratio
+is the agent steps/s of the second over the first.
 
-    python benchmarks/atari_step_costs.py [--seconds 40] [--smoke]
+    python benchmarks/atari_step_costs.py [--episodes 24] [--rounds 2] [--smoke]
 """
 
 from __future__ import annotations
@@ -53,11 +54,17 @@ class _Timed:
         return getattr(self._obj, name)
 
 
-def measure(seconds: float, smoke: bool) -> tuple[dict[str, float], int, int]:
+def measure(episodes: int, smoke: bool, reload: bool) -> tuple[dict[str, float], int, list]:
+    """Time `episodes` episodes (the same θs and seeds on every call); `reload`: every seeded
+    reset reloads the ROM, as AtariEnv.reset does, instead of restoring a state. Returns the
+    times, the agent steps and the episodes' (return, length)."""
+    from escli.envs.atari import SeededReset
     from escli.rollouts import rollout
 
     spec = job_spec(smoke)
     env, policy, theta0 = _setup(spec, previous=False)
+    if reload:
+        env._reseed = SeededReset(b"", b"", {}, np.zeros(0))  # unusable: every reset is real
     rng, buf = np.random.default_rng(0), np.empty_like(theta0)
     policy.bind(buf)
     t = dict.fromkeys(("vbn", "forward", "reset", "step", "emulator", "rollout"), 0.0)
@@ -73,25 +80,20 @@ def measure(seconds: float, smoke: bool) -> tuple[dict[str, float], int, int]:
 
     timed_env.reset = reset_apart
     timed_policy = _Timed(policy, t, act="forward", begin_episode="vbn")
-    steps = episodes = 0
-    end = clock() + seconds
-    while clock() < end:
+    steps, played = 0, []
+    for _ in range(episodes):
         np.add(theta0, spec.es.sigma * rng.standard_normal(theta0.size, np.float32), out=buf)
         t0 = clock()
-        steps += rollout(timed_env, timed_policy, seed=int(rng.integers(2**31 - 1)),
-                         max_steps=spec.es.episode_cap).length
+        ep = rollout(timed_env, timed_policy, seed=int(rng.integers(2**31 - 1)),
+                     max_steps=spec.es.episode_cap)
         t["rollout"] += clock() - t0
-        episodes += 1
-    return t, steps, episodes
+        steps += ep.length
+        played.append((ep.ret, ep.length))
+    return t, steps, played
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=40.0)
-    parser.add_argument("--smoke", action="store_true")
-    a = parser.parse_args()
-    t, steps, episodes = measure(2.0 if a.smoke else a.seconds, a.smoke)
-    pieces = {
+def pieces_of(t: dict[str, float]) -> dict[str, float]:
+    return {
         "emulator (ale.act in step)": t["emulator"],
         "forward pass (act)": t["forward"],
         "VBN statistics (begin_episode)": t["vbn"],
@@ -99,16 +101,37 @@ def main() -> None:
         "reset (no-ops, FIRE, first screen)": t["reset"],
         "rollout loop (the rest)": t["rollout"] - t["forward"] - t["step"] - t["reset"] - t["vbn"],
     }
-    total = t["rollout"]
-    rows = [{"piece": k, "seconds": f"{v:.2f}", "share": f"{v / total:.1%}",
-             "µs per agent step": f"{1e6 * v / max(steps, 1):,.0f}"} for k, v in pieces.items()]
-    print(f"{episodes} episodes, {steps:,} agent steps, {total:.1f} s")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=24, help="per mode and round")
+    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--smoke", action="store_true")
+    a = parser.parse_args()
+    episodes, rounds = (2, 1) if a.smoke else (a.episodes, a.rounds)
+    totals = {mode: dict.fromkeys(("vbn", "forward", "reset", "step", "emulator", "rollout"), 0.0)
+              for mode in ("reload", "restore")}
+    steps, played = {}, {}
+    for _ in range(rounds):  # alternated, so a drift of the machine's speed hits both
+        for mode in totals:
+            t, steps[mode], played[mode] = measure(episodes, a.smoke, reload=mode == "reload")
+            for k, v in t.items():
+                totals[mode][k] += v
+    if played["reload"] != played["restore"]:
+        raise SystemExit("the restored resets played other episodes than the ROM reloads")
+    n = steps["restore"] * rounds
+    before, after = pieces_of(totals["reload"]), pieces_of(totals["restore"])
+    rows = [{"piece": k, "µs per agent step, ROM reloads": f"{1e6 * before[k] / n:,.0f}",
+             "share": f"{before[k] / totals['reload']['rollout']:.1%}",
+             "µs per agent step, restored": f"{1e6 * after[k] / n:,.0f}",
+             "share, restored": f"{after[k] / totals['restore']['rollout']:.1%}"} for k in before]
+    print(f"{episodes} episodes × {rounds} rounds per mode, {n:,} agent steps each, the same "
+          "episodes in both")
     print_table(rows)
-    outside = {k: v for k, v in pieces.items() if not k.startswith(("emulator", "forward"))}
-    worst = max(outside, key=outside.__getitem__)
     save("atari_step_costs", " ".join(["python", "benchmarks/atari_step_costs.py", *sys.argv[1:]]),
-         rows, f"largest share outside the emulator and the forward pass ({worst})",
-         outside[worst] / total, a.smoke)
+         rows, "agent steps/s, restored resets over ROM reloads",
+         totals["reload"]["rollout"] / totals["restore"]["rollout"], a.smoke)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,9 @@
 """The direct Atari preprocessing gives the wrapper stack's observations bit for bit.
 
+Its seeded resets after the first restore a state instead of reloading the ROM
+(`atari.SeededReset`); every comparison below runs through several seeded resets, and one test
+compares the ALE's whole state after each.
+
 `make_atari`'s stack (AtariPreprocessing + FireReset + FrameStackObservation) and `AtariDirect`
 run side by side from the same seeded resets (random no-ops, FIRE presses) and the same
 actions; the stacked frames, rewards, `terminated` and `truncated` must be equal at every step.
@@ -50,9 +54,51 @@ def test_the_same_frames_rewards_and_ends(game, steps, scored):
     assert (compared, rewards) == (steps, scored)
 
 
-@pytest.mark.parametrize("frame_skip, noop_max", [(1, 30), (2, 0), (3, 5)])
-def test_other_frame_skips_and_no_op_counts(frame_skip, noop_max):
-    _same(EnvSpec(id="ALE/Pong-v5", frame_skip=frame_skip, noop_max=noop_max), range(2), 200)
+@pytest.mark.parametrize("game, frame_skip, noop_max", [
+    ("ALE/Pong-v5", 1, 30), ("ALE/Pong-v5", 2, 0), ("ALE/Pong-v5", 3, 5),
+    ("ALE/Freeway-v5", 4, 0)])  # no no-op and no FIRE: the first screen is the reset's own
+def test_other_frame_skips_and_no_op_counts(game, frame_skip, noop_max):
+    _same(EnvSpec(id=game, frame_skip=frame_skip, noop_max=noop_max), range(3), 200)
+
+
+@pytest.mark.parametrize("game, kwargs", [("ALE/Pong-v5", {}), ("ALE/Breakout-v5", {}),
+                                          ("ALE/Freeway-v5", {"mode": 1, "difficulty": 1}),
+                                          ("ALE/Seaquest-v5", {"repeat_action_probability": 0.5})])
+def test_a_restored_reset_leaves_the_state_a_real_one_does(game, kwargs):
+    """After the first seeded reset, `AtariDirect` restores a state instead of reloading the
+    ROM (`SeededReset`); the ALE's whole state, random generators included, and gymnasium's
+    generator must be those of `AtariEnv.reset(seed=s)`, whatever the episode before left."""
+    spec = EnvSpec(id=game, kwargs=kwargs)
+    reference, (direct, _) = make_env(spec), make_rollout_env(spec)
+    assert isinstance(direct, AtariDirect)
+    rng = np.random.default_rng(1)
+    direct.reset(seed=0)
+    for seed in (1, 2, 2, 12345, 2**31 - 1):
+        for _ in range(int(rng.integers(1, 200))):  # a dirty emulator, a used generator
+            direct.step(int(rng.integers(direct.action_space.n)))
+        reference.unwrapped.reset(seed=seed)
+        direct._raw_reset(seed)
+        assert direct._restored and direct._reseed is not None and direct._reseed.usable
+        assert (direct.ale.cloneState(include_rng=True).serialize()
+                == reference.unwrapped.ale.cloneState(include_rng=True).serialize()), seed
+        assert (direct.raw.np_random.bit_generator.state
+                == reference.unwrapped.np_random.bit_generator.state), seed
+        assert np.array_equal(direct._reseed.screen, reference.unwrapped.ale.getScreenGrayscale())
+    reference.close()
+    direct.close()
+
+
+def test_a_template_without_the_seeds_generator_falls_back_to_real_resets():
+    from escli.envs.atari import SeededReset
+
+    env, _ = make_rollout_env(EnvSpec(id="ALE/Pong-v5"))
+    env.reset(seed=0)
+    wrong = SeededReset.capture(env.ale, ale_seed=1)  # not the generator this state holds
+    assert not wrong.usable
+    env._reseed = wrong
+    env._raw_reset(5)
+    assert not env._restored
+    env.close()
 
 
 @pytest.mark.slow

@@ -97,6 +97,8 @@ class AtariDirect:
         self._screens = np.zeros((2, height, width), np.uint8)  # AtariPreprocessing.obs_buffer
         self.frames = np.zeros((STACK, SCREEN, SCREEN), np.float32)
         self._info: dict = {}
+        self._reseed: SeededReset | None = None  # made by the first seeded reset
+        self._restored = False  # the last reset restored a state (its screen is not drawn)
 
     # AtariEnv.step with frameskip 1, without the screen copy and the info dict
     def _frame(self, action: int) -> tuple[float, bool, bool]:
@@ -110,14 +112,33 @@ class AtariDirect:
         obs = self._resize(self._screens[0], (SCREEN, SCREEN), interpolation=self._area)
         return np.asarray(obs, dtype=np.float32) / 255.0
 
+    def _raw_reset(self, seed) -> None:
+        """`self.raw.reset(seed=seed)`, the ROM's reload replaced by a restored state where
+        `SeededReset` can (every seeded reset after the first)."""
+        self._restored = False
+        if seed is None:
+            self.raw.reset(seed=seed)
+        elif self._reseed is None:
+            _, info = self.raw.reset(seed=seed)
+            self._reseed = SeededReset.capture(self.ale, int(info["seeds"][1]))
+        elif self._reseed.usable:
+            self._reseed.reset(self.raw, seed)
+            self._restored = True
+        else:
+            self.raw.reset(seed=seed)
+
     def _preprocessed_reset(self, seed):  # AtariPreprocessing.reset: no-ops, first screen
-        self.raw.reset(seed=seed)
+        self._raw_reset(seed)
         noops = self.raw.np_random.integers(1, self.noop_max + 1) if self.noop_max > 0 else 0
         for _ in range(noops):
             _, terminated, truncated = self._frame(0)
+            self._restored = False  # a frame was drawn since
             if terminated or truncated:
-                self.raw.reset(seed=seed)
-        self.ale.getScreenGrayscale(self._screens[0])
+                self._raw_reset(seed)
+        if self._restored and self._reseed is not None:  # no frame drawn since: the reset's
+            self._screens[0][...] = self._reseed.screen  # screen, which a restore leaves out
+        else:
+            self.ale.getScreenGrayscale(self._screens[0])
         self._screens[1].fill(0)
         return self._pooled()
 
@@ -152,6 +173,75 @@ class AtariDirect:
 
     def close(self) -> None:
         self.stack_env.close()
+
+
+class SeededReset:
+    """`AtariEnv.reset(seed=s)` without reloading the ROM, the same ALE state byte for byte.
+
+    A seeded reset seeds gymnasium's generator, sets the ALE's `random_seed` and reloads the
+    ROM, which seeds the ALE's own std::mt19937 with it, then calls `reset_game`. The reload is
+    most of a reset's cost (about 100 ms against 3 ms, benchmarks/atari_step_costs.py). The
+    state it leaves (`cloneState(include_rng=True)`) is the same for every seed but for that
+    generator's state, serialised as text (its 624 words, then its position, 624 when freshly
+    seeded) after a 4-byte length, inside length-prefixed fields that enclose it. So the first
+    reset is a real one and keeps its state as a template; later resets do gymnasium's seeding
+    and `seed_game` as `AtariEnv.reset` does, and restore the template with the new seed's
+    generator written in and the enclosing lengths moved by the change in its length (a restore
+    takes 0.05 ms). A restore does not redraw the screen: `screen` is the reset's own, for a
+    first observation read before any frame is drawn. Where the template is not as expected
+    (another ALE), every reset is a real one (`usable` False). tests/test_atari_direct.py
+    compares the states, and whole episodes, with real resets.
+    """
+
+    def __init__(self, head: bytes, tail: bytes, lengths: dict[int, int], screen: np.ndarray):
+        self.head, self.tail, self.screen = head, tail, screen
+        self.lengths = lengths  # offset in head → the template's value of a length enclosing it
+        self.text_len = 0
+        self.usable = bool(head)
+
+    @classmethod
+    def capture(cls, ale, ale_seed: int) -> SeededReset:
+        """The template of the state `ale` is in, just after a real reset with `ale_seed`."""
+        import struct
+
+        state = bytes(ale.cloneState(include_rng=True).serialize())
+        text = mt19937_text(ale_seed)
+        field = struct.pack("<I", len(text)) + text
+        at = state.find(field)
+        screen = ale.getScreenGrayscale().copy()
+        if at < 0 or state.find(field, at + 1) >= 0:  # not there, or not once
+            return cls(b"", b"", {}, screen)
+        end = at + len(field)
+        lengths = {p: v for p in range(at - 3)  # 4-byte lengths of spans that hold the field
+                   if end <= p + 4 + (v := struct.unpack_from("<I", state, p)[0]) <= len(state)}
+        reset = cls(state[:at], state[end:], lengths, screen)
+        reset.text_len = len(text)
+        return reset
+
+    def state(self, ale_seed: int):
+        import struct
+
+        from ale_py import ALEState
+
+        text = mt19937_text(ale_seed)
+        head = bytearray(self.head)
+        for p, v in self.lengths.items():
+            struct.pack_into("<I", head, p, v + len(text) - self.text_len)
+        return ALEState(bytes(head) + struct.pack("<I", len(text)) + text + self.tail)
+
+    def reset(self, raw, seed: int) -> None:
+        """What `raw.reset(seed=seed)` does to `raw` and its ALE, by a restore."""
+        gym.Env.reset(raw, seed=seed)  # AtariEnv.reset's super().reset: np_random
+        _, ale_seed = raw.seed_game(seed)  # np_random again, and the ALE's random_seed
+        raw.ale.restoreState(self.state(int(ale_seed)))
+
+
+def mt19937_text(seed: int) -> bytes:
+    """std::mt19937(seed) as its `operator<<` writes it: 624 words, then the position."""
+    x = [seed & 0xFFFFFFFF]
+    for i in range(1, 624):
+        x.append((1812433253 * (x[-1] ^ (x[-1] >> 30)) + i) & 0xFFFFFFFF)
+    return (" ".join(map(str, x)) + " 624").encode()
 
 
 def _versions_tested() -> bool:
