@@ -12,8 +12,9 @@ grey screen read only for the two frames that are max-pooled, the same `cv2.resi
 `AtariDirect` is used only where conformance-tested (tests/test_atari_direct.py compares it with
 the wrapper stack frame by frame, no-op and FIRE resets included): the ale-py and gymnasium
 versions in `TESTED`, `env.kwargs` limited to `KWARGS`; `env.direct = false` turns it off.
-It reads only public attributes of the raw `AtariEnv`: `ale`, `np_random`, `continuous`, and
-its `reset`.
+It reads only public attributes of the raw `AtariEnv`: `ale`, `np_random`, `continuous`, its
+`reset` and `seed_game`. Its seeded resets after the first restore a state instead of reloading
+the ROM (`SeededReset`), the same ALE state byte for byte.
 """
 
 from __future__ import annotations
@@ -120,7 +121,9 @@ class AtariDirect:
             self.raw.reset(seed=seed)
         elif self._reseed is None:
             _, info = self.raw.reset(seed=seed)
-            self._reseed = SeededReset.capture(self.ale, int(info["seeds"][1]))
+            seeds = info.get("seeds")  # AtariEnv.seed_game's (np_seed, ale_seed)
+            self._reseed = (SeededReset.capture(self.ale, int(seeds[1])) if seeds is not None
+                            else SeededReset(b"", b"", {}, np.zeros(0, np.uint8)))
         elif self._reseed.usable:
             self._reseed.reset(self.raw, seed)
             self._restored = True
