@@ -64,7 +64,7 @@ def measure(episodes: int, smoke: bool, reload: bool) -> tuple[dict[str, float],
     spec = job_spec(smoke)
     env, policy, theta0 = _setup(spec, previous=False)
     if reload:
-        env._reseed = SeededReset(b"", b"", {}, np.zeros(0))  # unusable: every reset is real
+        env._reseed = SeededReset.off()  # every reset is a real one
     rng, buf = np.random.default_rng(0), np.empty_like(theta0)
     policy.bind(buf)
     t = dict.fromkeys(("vbn", "forward", "reset", "step", "emulator", "rollout"), 0.0)

@@ -123,7 +123,7 @@ class AtariDirect:
             _, info = self.raw.reset(seed=seed)
             seeds = info.get("seeds")  # AtariEnv.seed_game's (np_seed, ale_seed)
             self._reseed = (SeededReset.capture(self.ale, int(seeds[1])) if seeds is not None
-                            else SeededReset(b"", b"", {}, np.zeros(0, np.uint8)))
+                            else SeededReset.off())
         elif self._reseed.usable:
             self._reseed.reset(self.raw, seed)
             self._restored = True
@@ -203,6 +203,11 @@ class SeededReset:
         self.usable = bool(head)
 
     @classmethod
+    def off(cls) -> SeededReset:
+        """One that is never used: every reset is a real one."""
+        return cls(b"", b"", {}, np.zeros(0, np.uint8))
+
+    @classmethod
     def capture(cls, ale, ale_seed: int) -> SeededReset:
         """The template of the state `ale` is in, just after a real reset with `ale_seed`."""
         import struct
@@ -213,7 +218,7 @@ class SeededReset:
         at = state.find(field)
         screen = ale.getScreenGrayscale().copy()
         if at < 0 or state.find(field, at + 1) >= 0:  # not there, or not once
-            return cls(b"", b"", {}, screen)
+            return cls.off()
         end = at + len(field)
         lengths = {p: v for p in range(at - 3)  # 4-byte lengths of spans that hold the field
                    if end <= p + 4 + (v := struct.unpack_from("<I", state, p)[0]) <= len(state)}
