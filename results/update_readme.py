@@ -118,6 +118,8 @@ def atari() -> list[str]:
                   "our score (`es evaluate`, 10 episodes, up to 30 no-ops) beside the paper's.", "",
                   "| " + " | ".join(T2) + " |", "|" + "---|" * len(T2),
                   *["| " + " | ".join(r[c] for c in T2) + " |" for r in rows]]
+        notes = _table2_notes()
+        lines += [line for note in notes for line in ("", note)]
         stems = dict.fromkeys(curve_stem(r["job"], r["env"]) for r in _rows("table2_runs.csv"))
         lines += ["", "Each game's curve (evaluations and the population's mean return per "
                   "update) and, where `es report --videos` made one, a GIF of its best.npz:", "",
@@ -129,6 +131,16 @@ def atari() -> list[str]:
                   "`python results/figure2.py run`, drawn by `es report`):", "",
                   *[f"![{f.stem}](results/report/figures/{f.name})" for f in figures]]
     return lines
+
+
+T2_NOTES = ("Median human-normalised score", "What separates ours")  # table2.md's notes
+
+
+def _table2_notes() -> list[str]:
+    """table2.md's notes on the median and on what separates ours from the paper's."""
+    path = REPORT / "table2.md"
+    text = path.read_text(encoding="utf-8") if path.is_file() else ""
+    return [line for line in text.splitlines() if line.startswith(T2_NOTES)]
 
 
 def _gif(stem: str) -> str:
