@@ -2,7 +2,7 @@
 
     python results/table1.py run [--table T] [--out DIR]  # train / resume / evaluate what is missing
     python results/table1.py status [--out DIR]   # the plan's runs (escli.status), not started too
-    python results/table1.py verify [--out DIR]   # re-evaluate each run: its evaluation.json?
+    python results/table1.py verify [--out DIR] [--match GLOB]  # re-evaluate: its evaluation.json?
 
 Seeds 0-5 were fixed before any run; the order is the cheap environments first (all six
 seeds), then Hopper and Walker2d seeds 0-2, then their seeds 3-5 as time allows. Each run is
@@ -22,6 +22,7 @@ import argparse
 import json
 import subprocess
 import sys
+from fnmatch import fnmatch
 from pathlib import Path
 
 from escli import rundir
@@ -109,14 +110,15 @@ def status(out: Path) -> None:
               f"({st.fraction or 0:.0%}), {evaluated}")
 
 
-def verify(out: Path) -> None:
-    """Re-run every recorded evaluation; any return that differs is reported and fails."""
+def verify(out: Path, match: str = "*") -> None:
+    """Re-run every recorded evaluation (of the runs whose path under `out` matches the glob
+    `match`); any return that differs is reported and fails."""
     from escli.evaluation import evaluate
 
     bad = 0
     for run in rundir.find_runs(out):
         record = rundir.evaluation_file(run)
-        if not record.is_file():
+        if not record.is_file() or not fnmatch(str(run.relative_to(out)), match):
             continue
         saved = json.loads(record.read_text(encoding="utf-8"))
         got = evaluate(run / saved["checkpoint"], saved["episodes"], saved["seed"])
@@ -134,8 +136,13 @@ if __name__ == "__main__":
     parser.add_argument("--out", type=Path, default=ROOT / "results")
     parser.add_argument("--table", choices=sorted(TABLES), default="faithful",
                         help="run only: which table's runs")
+    parser.add_argument("--match", default="*",
+                        help="verify only: the runs whose path under --out matches this glob, "
+                             "e.g. 'atari-*/*'")
     a = parser.parse_args()
     if a.what == "run":
         run_all(a.out.resolve(), a.table)
+    elif a.what == "verify":
+        verify(a.out.resolve(), a.match)
     else:
-        {"status": status, "verify": verify}[a.what](a.out.resolve())
+        status(a.out.resolve())

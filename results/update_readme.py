@@ -6,7 +6,8 @@ Replaces the text between `<!-- results:start -->` and `<!-- results:end -->` in
 Table 1 (the paper's ratios beside ours, every row), how many seeds each row has, the time
 per run, and the figure; the second Table 1 (es beyond the paper), where the report has one;
 then Table 2's rows, their median human-normalised score and what separates them from
-the paper's, and the Figure 2 reproduction, once the report has them. Nothing in it is typed by hand: it is what the report says.
+the paper's, and the Figure 2 reproduction, once the report has them. Nothing in it is
+typed by hand: it is what the report says.
 """
 
 from __future__ import annotations
