@@ -173,7 +173,8 @@ def evaluate(
     if json_:
         typer.echo(json.dumps(d))
     else:
-        typer.echo(f"{d['checkpoint']} (iteration {d['iteration']}): {d['episodes']} episodes, "
+        typer.echo(f"{d['checkpoint']} (iteration {d['iteration']}): {d['episodes']} episode"
+                   f"{'s' * (d['episodes'] != 1)}, "
                    f"return {d['return_mean']:.2f} ± {d['return_std']:.2f} "
                    f"(min {d['return_min']:.2f}, max {d['return_max']:.2f}), "
                    f"mean length {sum(d['lengths']) / len(d['lengths']):.1f} steps")

@@ -142,8 +142,8 @@ def record(evaluation: Evaluation, checkpoint_arg: Path, save: bool, candidate: 
         what = ("wrote" if old is None else "replaced") + f" {path}"
         why = " (--save)" if save and old not in (None, new) else ""
         return f"{what}{why}"
-    return (f"left {path} as it is: it records {old[0]} episodes with --seed {old[1]}, this "
-            f"look {new[0]} with --seed {new[1]}; --save replaces it")
+    return (f"left {path} as it is: it records {old[0]} episode{'s' * (old[0] != 1)} with "
+            f"--seed {old[1]}, this look {new[0]} with --seed {new[1]}; --save replaces it")
 
 
 def _protocol_of(path: Path) -> tuple[int, int] | None:
