@@ -5,6 +5,9 @@ Refactors must not change θ: a run started before a refactor has to resume exac
 wall-clock columns, for a tiny Hopper (local backend, 2 workers), CartPole (serial) and Pong
 (A3C with VBN, serial) job, and the versions they were recorded with. θ legitimately depends
 on numpy, gymnasium, mujoco and ale-py, so on other versions the test is skipped, saying so.
+It also depends on the CPU: numpy's BLAS picks its float32 kernels by CPU, and the sums come
+out in another order. So there is one recording per CPU seen (its model name), and a run
+must match one of them; `--record` adds or replaces this CPU's.
 
 Re-record (only for a change that is meant to change θ, said so in its commit):
     python tests/test_golden.py --record
@@ -96,7 +99,22 @@ def test_theta_and_progress_are_bit_identical_to_the_recording(name, tmp_path):
     golden = json.loads(GOLDEN.read_text(encoding="utf-8"))
     if golden["versions"] != _versions():
         pytest.skip(f"golden runs recorded with {golden['versions']}, this is {_versions()}")
-    assert fingerprint(JOBS[name], tmp_path) == golden["runs"][name]
+    recorded = {rec["cpu"]: rec["runs"][name] for rec in golden["recordings"]}
+    assert fingerprint(JOBS[name], tmp_path) in recorded.values(), (
+        f"θ differs from every recording ({', '.join(recorded)}); this CPU: {_cpu()}")
+
+
+def _cpu() -> str:
+    """The CPU's model name (Linux), or the platform's processor string."""
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
 
 
 if __name__ == "__main__" and sys.argv[1:] == ["--record"]:
@@ -107,6 +125,10 @@ if __name__ == "__main__" and sys.argv[1:] == ["--record"]:
         os.environ.setdefault("ESCLI_CACHE_DIR", str(Path(tmp) / "cache"))
         os.chdir(tmp)
         runs = {name: fingerprint(job, Path(tmp) / name) for name, job in JOBS.items()}
-    GOLDEN.write_text(json.dumps({"versions": _versions(), "runs": runs}, indent=2) + "\n",
-                      encoding="utf-8")
+    old = json.loads(GOLDEN.read_text(encoding="utf-8")) if GOLDEN.exists() else {}
+    kept = [r for r in old.get("recordings", []) if r["cpu"] != _cpu()]
+    if old.get("versions") != _versions():
+        kept = []  # recordings of other versions cannot be compared with this one
+    golden = {"versions": _versions(), "recordings": [*kept, {"cpu": _cpu(), "runs": runs}]}
+    GOLDEN.write_text(json.dumps(golden, indent=2) + "\n", encoding="utf-8")
     print(GOLDEN.read_text(encoding="utf-8"))
