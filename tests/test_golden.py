@@ -7,10 +7,13 @@ wall-clock columns, for a tiny Hopper (local backend, 2 workers), CartPole (seri
 on numpy, gymnasium, mujoco and ale-py, so on other versions the test is skipped, saying so.
 It also depends on the CPU: numpy's BLAS picks its float32 kernels by CPU, and the sums come
 out in another order. So there is one recording per CPU seen (its model name), and a run
-must match one of them; `--record` adds or replaces this CPU's.
+must match one of them.
 
-Re-record (only for a change that is meant to change θ, said so in its commit):
+Re-record (only for a change that is meant to change θ, said so in its commit; the other CPUs'
+recordings are dropped, as they hold the old θ):
     python tests/test_golden.py --record
+Add this CPU's recording to the others (same code, a CPU not seen before):
+    python tests/test_golden.py --record --add
 """
 
 from __future__ import annotations
@@ -117,7 +120,7 @@ def _cpu() -> str:
     return platform.processor() or "unknown"
 
 
-if __name__ == "__main__" and sys.argv[1:] == ["--record"]:
+if __name__ == "__main__" and sys.argv[1:2] == ["--record"]:
     import os
     import tempfile
 
@@ -127,8 +130,8 @@ if __name__ == "__main__" and sys.argv[1:] == ["--record"]:
         runs = {name: fingerprint(job, Path(tmp) / name) for name, job in JOBS.items()}
     old = json.loads(GOLDEN.read_text(encoding="utf-8")) if GOLDEN.exists() else {}
     kept = [r for r in old.get("recordings", []) if r["cpu"] != _cpu()]
-    if old.get("versions") != _versions():
-        kept = []  # recordings of other versions cannot be compared with this one
+    if "--add" not in sys.argv or old.get("versions") != _versions():
+        kept = []  # a θ change, or other versions: the other recordings hold another θ
     golden = {"versions": _versions(), "recordings": [*kept, {"cpu": _cpu(), "runs": runs}]}
     GOLDEN.write_text(json.dumps(golden, indent=2) + "\n", encoding="utf-8")
     print(GOLDEN.read_text(encoding="utf-8"))
