@@ -71,6 +71,20 @@ def software() -> dict[str, Any]:
     return versions
 
 
+def cpu_model() -> str:
+    """The CPU's model name (Linux's /proc/cpuinfo), else the platform's processor string: θ's
+    float32 sums depend on it (numpy's BLAS picks its kernels by CPU)."""
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def version_changes(recorded: dict[str, Any] | None) -> list[str]:
     """'name a → b' for each θ-determining version that differs from this process's."""
     if not recorded:

@@ -25,6 +25,8 @@ from pathlib import Path
 
 import pytest
 
+from escli.checkpoint import cpu_model
+
 HERE = Path(__file__).resolve().parent
 GOLDEN = HERE / "golden.json"
 
@@ -104,20 +106,7 @@ def test_theta_and_progress_are_bit_identical_to_the_recording(name, tmp_path):
         pytest.skip(f"golden runs recorded with {golden['versions']}, this is {_versions()}")
     recorded = {rec["cpu"]: rec["runs"][name] for rec in golden["recordings"]}
     assert fingerprint(JOBS[name], tmp_path) in recorded.values(), (
-        f"θ differs from every recording ({', '.join(recorded)}); this CPU: {_cpu()}")
-
-
-def _cpu() -> str:
-    """The CPU's model name (Linux), or the platform's processor string."""
-    import platform
-
-    try:
-        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
+        f"θ differs from every recording ({', '.join(recorded)}); this CPU: {cpu_model()}")
 
 
 if __name__ == "__main__" and sys.argv[1:2] == ["--record"]:
@@ -129,9 +118,9 @@ if __name__ == "__main__" and sys.argv[1:2] == ["--record"]:
         os.chdir(tmp)
         runs = {name: fingerprint(job, Path(tmp) / name) for name, job in JOBS.items()}
     old = json.loads(GOLDEN.read_text(encoding="utf-8")) if GOLDEN.exists() else {}
-    kept = [r for r in old.get("recordings", []) if r["cpu"] != _cpu()]
+    kept = [r for r in old.get("recordings", []) if r["cpu"] != cpu_model()]
     if "--add" not in sys.argv or old.get("versions") != _versions():
         kept = []  # a θ change, or other versions: the other recordings hold another θ
-    golden = {"versions": _versions(), "recordings": [*kept, {"cpu": _cpu(), "runs": runs}]}
+    golden = {"versions": _versions(), "recordings": [*kept, {"cpu": cpu_model(), "runs": runs}]}
     GOLDEN.write_text(json.dumps(golden, indent=2) + "\n", encoding="utf-8")
     print(GOLDEN.read_text(encoding="utf-8"))
