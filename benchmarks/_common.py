@@ -10,12 +10,12 @@ import statistics
 import time
 from pathlib import Path
 
+from escli.checkpoint import cpu_model
+
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def machine() -> dict:
-    from escli.checkpoint import cpu_model
-
     return {"cores": len(os.sched_getaffinity(0)), "cpu": cpu_model(), "python": platform.python_version(),
             "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")}
 

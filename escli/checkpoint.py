@@ -14,6 +14,7 @@ import hashlib
 import io
 import json
 import os
+import platform
 import re
 import zipfile
 from dataclasses import dataclass
@@ -58,7 +59,6 @@ def software() -> dict[str, Any]:
     """The versions that determine θ (python and the packages whose numbers feed it) and the
     machine it was made on, recorded in every checkpoint."""
     import importlib.metadata as md
-    import platform
 
     versions: dict[str, Any] = {"python": platform.python_version()}
     for name in THETA_PACKAGES:
@@ -74,8 +74,6 @@ def software() -> dict[str, Any]:
 def cpu_model() -> str:
     """The CPU's model name (Linux's /proc/cpuinfo), else the platform's processor string: θ's
     float32 sums depend on it (numpy's BLAS picks its kernels by CPU)."""
-    import platform
-
     try:
         for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
             if line.startswith("model name"):
