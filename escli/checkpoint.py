@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.metadata as md
 import io
 import json
 import os
@@ -58,8 +59,6 @@ THETA_PACKAGES = ("numpy", "gymnasium", "mujoco", "ale-py")
 def software() -> dict[str, Any]:
     """The versions that determine θ (python and the packages whose numbers feed it) and the
     machine it was made on, recorded in every checkpoint."""
-    import importlib.metadata as md
-
     versions: dict[str, Any] = {"python": platform.python_version()}
     for name in THETA_PACKAGES:
         try:
