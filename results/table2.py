@@ -9,7 +9,7 @@ and the long Pong run.
 Breakout, Enduro, Q*bert, Seaquest, Space Invaders, then Pong), each `jobs/atari/<game>.toml`
 as jobs/make_atari_jobs.py generates it (one setting for every game, its header says where
 each value comes from), seed 0, its own budget of 10⁷ agent steps (4·10⁷ frames, 4 % of the
-paper's 10⁹: 76 to 271 minutes each on 2 cores for the games finished so far). Pong comes
+paper's 10⁹: 76 to 271 minutes each on 2 cores). Pong comes
 last: its job's θ is jobs/pong.toml's, and the long run below already shows Pong.
 
 `pong-prefix CKPT`: jobs/atari/pong.toml is jobs/pong.toml but for its name and budget, neither
