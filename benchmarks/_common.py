@@ -10,7 +10,7 @@ import statistics
 import time
 from pathlib import Path
 
-from escli.checkpoint import cpu_model
+from escli.numerics import cpu_model
 
 RESULTS = Path(__file__).resolve().parent / "results"
 

@@ -3,7 +3,8 @@ alternative, made by `es` itself, written up into docs/ablations.md.
 
     python docs/make_ablations.py run      # trains every missing run (resumes unfinished ones)
                                            # through `es sweep`'s run loop (escli.sweep.advance)
-    python docs/make_ablations.py write    # docs/ablations.md from the recorded runs
+    python docs/make_ablations.py write    # docs/ablations.md from the recorded runs, with
+                                           # docs/make_humanoid.py's section at its end
 
 The base configuration is the reference code's behaviour (openai/evolution-strategies-starter):
 independent reset seeds for the two members of a pair, the environment's own episode limit,
@@ -18,19 +19,17 @@ from __future__ import annotations
 import json
 import os
 import platform
-import sys
 from pathlib import Path
 
 import numpy as np
-from _generated import advance, finished, main, rows, write_page
+from _generated import advance, evaluate_final, finished, main, rows, train_command, write_page
+from make_humanoid import section as humanoid_section
 
-import escli
 from escli import rundir
 from escli.reporting import paper
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "ablation-runs"
-ES = str(Path(sys.executable).with_name("es"))
 SEEDS = (100, 101)
 BUDGET = 2_000_000  # timesteps per run (evaluation steps included, as everywhere in es)
 ENVS = {  # job file → gymnasium id (the TRPO scores of escli/reporting/data/table3.csv are per id)
@@ -75,20 +74,13 @@ POPULATIONS = ("shift-0", "population-80")  # shift-0: the shipped job, 40 pairs
 SHIFT_LEVELS = (75, 100)  # TRPO's score at these % of its training (table3.csv)
 
 
-def shift_command(variant: str, job: str, seed: int) -> list[str]:
-    sets = [a for k, v in LONG_VARIANTS[variant].items() for a in ("--set", f"{k}={v}")]
-    return [ES, "train", f"jobs/{job}.toml", "--seed", str(seed), "--timesteps",
-            str(SHIFT_BUDGET), "--out", f"docs/ablation-runs/{variant}", "--workers", "2",
-            "--quiet", *sets, "--set", "checkpoint.keep=1"]
+def shift_command(variant: str, job: str, seed: int) -> str:
+    return train_command(job, seed, SHIFT_BUDGET, OUT / variant,
+                         {**LONG_VARIANTS[variant], "checkpoint.keep": "1"})
 
 
-def command(variant: str, job: str, seed: int) -> list[str]:
-    sets = {**BASE, **VARIANTS[variant][1]}
-    args = [ES, "train", f"jobs/{job}.toml", "--seed", str(seed), "--timesteps", str(BUDGET),
-            "--out", f"docs/ablation-runs/{variant}", "--workers", "2", "--quiet"]
-    for key, value in sets.items():
-        args += ["--set", f"{key}={value}"]
-    return args
+def command(variant: str, job: str, seed: int) -> str:
+    return train_command(job, seed, BUDGET, OUT / variant, {**BASE, **VARIANTS[variant][1]})
 
 
 def run_dir(variant: str, job: str, seed: int) -> Path:
@@ -115,9 +107,7 @@ def run_long() -> None:
             for variant, sets in LONG_VARIANTS.items():
                 path = advance(job, seed, OUT / variant, {**sets, "checkpoint.keep": "1"},
                                SHIFT_BUDGET, workers=2)
-                if not rundir.evaluation_file(path).is_file():
-                    print(f"{path.relative_to(ROOT)}: es evaluate --episodes 10", flush=True)
-                    escli.evaluate(path, episodes=10)
+                evaluate_final(path, SHIFT_BUDGET)
 
 
 def trpo_score(env_id: str, pct: int) -> float:
@@ -179,7 +169,7 @@ def write() -> Path:
         "Command of one run, e.g. the reference variant on Hopper, seed 100:",
         "",
         "```sh",
-        " ".join(["es", *command("reference", "hopper", 100)[1:]]),
+        command("reference", "hopper", 100),
         "```",
         "",
         "| variant | changes |",
@@ -217,7 +207,8 @@ def write() -> Path:
                 t50 = "not reached" if m["t50"] is None else f"{m['t50']:,}"
                 lines.append(f"| {variant} | {env_id} | {s} | " + " | ".join(cells)
                              + f" | {t50} | {m['wall_s']:,.0f} |")
-    return write_page("ablations", lines, shift_section() + population_section())
+    return write_page("ablations", lines,
+                      shift_section() + population_section() + humanoid_section())
 
 
 def shift_measures(path: Path, env_id: str) -> dict:
@@ -279,7 +270,7 @@ def long_section(title: str, intro: str, variants: tuple[str, ...], example: str
              "reached TRPO's score at that level of its training (table3.csv), and the mean "
              "timesteps to it over those that did.", "",
              f"Command of one run, e.g. {example}, seed 100:", "", "```sh",
-             " ".join(["es", *shift_command(variants[-1], "hopper", 100)[1:]]), "```"]
+             shift_command(variants[-1], "hopper", 100), "```"]
     for job, env_id in SHIFT_JOBS.items():
         levels = ", ".join(f"{p} %: {trpo_score(env_id, p):g}" for p in SHIFT_LEVELS)
         lines += ["", f"### {env_id}", "", f"TRPO's scores: {levels}.", "",

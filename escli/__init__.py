@@ -9,7 +9,11 @@ The public names below are loaded on first use, so `import escli` (which every w
 does) stays light; everything not listed is internal.
 """
 
-from escli._version import __version__
+from escli import numerics as _numerics
+
+_numerics.pin()  # before anything loads numpy: the portable kernels (escli/numerics.py)
+
+from escli._version import __version__  # noqa: E402
 
 _PUBLIC = {
     "train": "escli.api", "resume": "escli.api", "evaluate": "escli.api", "report": "escli.api",
@@ -19,6 +23,7 @@ _PUBLIC = {
     "EsError": "escli.errors", "SpecError": "escli.errors", "UsageError": "escli.errors",
     "CheckpointError": "escli.errors", "DiskError": "escli.errors",
     "WorkerError": "escli.errors", "Interrupted": "escli.errors",
+    "NumericsMismatch": "escli.errors",
 }
 __all__ = ["__version__", *sorted(_PUBLIC)]
 

@@ -46,6 +46,7 @@ class Checkpoint:
     path: Path
     policy_arrays: dict[str, np.ndarray]  # e.g. the VBN reference batch
     software: dict[str, Any] | None = None  # versions that determine θ and the machine (`software()`)
+    provenance: dict[str, Any] | None = None  # numerics mode and hosts (`training.provenance`)
 
     @property
     def reference_batch(self) -> np.ndarray | None:
@@ -68,18 +69,6 @@ def software() -> dict[str, Any]:
     versions["machine"] = {"cores": os.cpu_count(), "arch": platform.machine(),
                            "system": platform.system()}
     return versions
-
-
-def cpu_model() -> str:
-    """The CPU's model name (Linux's /proc/cpuinfo), else the platform's processor string: θ's
-    float32 sums depend on it (numpy's BLAS picks its kernels by CPU)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def version_changes(recorded: dict[str, Any] | None) -> list[str]:
@@ -115,8 +104,10 @@ POLICY_PREFIX = "policy_"
 
 
 def encode(state: ESState, counters: dict[str, Any], spec_toml: str,
-           policy_arrays: dict[str, np.ndarray] | None = None) -> bytes:
-    """The checkpoint file's bytes."""
+           policy_arrays: dict[str, np.ndarray] | None = None,
+           provenance: dict[str, Any] | None = None) -> bytes:
+    """The checkpoint file's bytes; `provenance`: where and in which numerics mode the state
+    was computed (the mode, the master's and every distinct worker host's kernels)."""
     arrays = _arrays(state)
     arrays.update({POLICY_PREFIX + k: v for k, v in (policy_arrays or {}).items()})
     meta = {
@@ -129,6 +120,7 @@ def encode(state: ESState, counters: dict[str, Any], spec_toml: str,
         "counters": counters,
         "spec_toml": spec_toml,
         "software": software(),
+        **({"provenance": provenance} if provenance else {}),
     }
     meta_bytes = json.dumps({**meta, "sha256": _digest(arrays, meta)}).encode()
     return _npz({"meta": np.frombuffer(meta_bytes, dtype=np.uint8), **arrays})
@@ -178,7 +170,7 @@ def load(path: Path) -> Checkpoint:
     policy_arrays = {k.removeprefix(POLICY_PREFIX): v for k, v in arrays.items()
                      if k.startswith(POLICY_PREFIX)}
     return Checkpoint(state, meta["counters"], meta["spec_toml"], path, policy_arrays,
-                      meta.get("software") or {})
+                      meta.get("software") or {}, meta.get("provenance"))
 
 
 class CheckpointStore:
@@ -188,19 +180,21 @@ class CheckpointStore:
         self.directory, self.keep = Path(directory), keep
 
     def save(self, state: ESState, counters: dict[str, Any], spec_toml: str,
-             policy_arrays: dict[str, np.ndarray] | None = None) -> Path:
+             policy_arrays: dict[str, np.ndarray] | None = None,
+             provenance: dict[str, Any] | None = None) -> Path:
         self.directory.mkdir(parents=True, exist_ok=True)
         path = self.directory / f"ckpt-{state.iteration:08d}.npz"
-        atomic_write(path, encode(state, counters, spec_toml, policy_arrays))
+        atomic_write(path, encode(state, counters, spec_toml, policy_arrays, provenance))
         for old in self.periodic()[: -self.keep]:
             old.unlink(missing_ok=True)
         return path
 
     def save_best(self, state: ESState, counters: dict[str, Any], spec_toml: str,
-                  policy_arrays: dict[str, np.ndarray] | None = None) -> Path:
+                  policy_arrays: dict[str, np.ndarray] | None = None,
+                  provenance: dict[str, Any] | None = None) -> Path:
         self.directory.mkdir(parents=True, exist_ok=True)
         path = self.directory / BEST
-        atomic_write(path, encode(state, counters, spec_toml, policy_arrays))
+        atomic_write(path, encode(state, counters, spec_toml, policy_arrays, provenance))
         return path
 
     def periodic(self) -> list[Path]:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import functools
 import json
+import os
+import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -15,8 +17,10 @@ import typer
 from rich.console import Console
 from rich.text import Text
 
+from escli import numerics
 from escli._version import __version__
-from escli.errors import EsError, UsageError
+from escli.errors import EsError, NumericsMismatch, UsageError
+from escli.words import plural
 
 app = typer.Typer(
     name="es",
@@ -33,7 +37,14 @@ def _handled(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
+            if (problem := numerics.check_requested()) is not None:
+                raise UsageError(problem)
             return fn(*args, **kwargs)
+        except NumericsMismatch:  # a native job: the same command again, in a native interpreter
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.execve(sys.executable, [sys.executable, "-m", "escli", *sys.argv[1:]],
+                      numerics.native_environ())
         except EsError as e:
             _err.print(Text(f"error: {e}", style="red"), soft_wrap=True)
             raise typer.Exit(e.exit_code) from None
@@ -214,7 +225,7 @@ def report(
         console.print(rich_table)
     for w in result.warnings:
         _err.print(Text(f"warning: {w}", style="yellow"), soft_wrap=True)
-    typer.echo(f"wrote {len(result.files)} files; start at {result.files[-1]}")
+    typer.echo(f"wrote {plural(len(result.files), 'file')}; start at {result.files[-1]}")
 
 
 @app.command()
@@ -269,9 +280,9 @@ def status(
     if json_:
         typer.echo(json.dumps([r.as_dict() for r in runs]))
         return
-    table = RichTable(title=f"{len(runs)} runs below {results_dir}")
+    table = RichTable(title=f"{plural(len(runs), 'run')} below {results_dir}")
     for column in ("run", "job", "env", "seed", "state", "progress", "timesteps", "last eval",
-                   "best eval", "steps/s", "last write", "ETA"):
+                   "best eval", "steps/s", "last write", "ETA", "made on", "a retrain here"):
         table.add_column(column, no_wrap=True)
     colour = {"running": "green", "stopped": "yellow", "finished": "blue"}
     for r in runs:
@@ -283,7 +294,8 @@ def status(
                       "—" if r.last_eval is None else f"{r.last_eval:.1f}",
                       "—" if r.best_eval is None else f"{r.best_eval:.1f}",
                       "—" if r.steps_per_s is None else f"{r.steps_per_s:,.0f}",
-                      f"{duration(r.seconds_since_write)} ago", duration(r.eta_seconds))
+                      f"{duration(r.seconds_since_write)} ago", duration(r.eta_seconds),
+                      r.made_on, r.retrain_here)
     Console(width=max(Console().width, 200)).print(table)
 
 

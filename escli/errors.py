@@ -45,3 +45,11 @@ class Interrupted(EsError):
     def __init__(self, message: str, exit_code: int) -> None:
         super().__init__(message)
         self.exit_code = exit_code
+
+
+class NumericsMismatch(EsError):
+    """The job's numerics mode is not this process's: a native job in a process that pinned
+    the portable kernels at `import escli` (exit status 2 from the API; the `es` command runs
+    itself again in a native interpreter instead, `cli._handled`)."""
+
+    exit_code = 2

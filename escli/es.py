@@ -15,7 +15,8 @@ Conventions, stated once:
   `reset(seed=reset_seed)`, and the two must not be the same numbers.
   `progress.csv` row i is the state after i updates (so its pairs used stream [seed, i-1]).
 - The gradient estimate is  ĝ = Σ_i (F(θ+σε_i) − F(θ−σε_i)) ε_i / (2n),  with F the shaped
-  fitness (no 1/σ: the reference code omits it and Adam is invariant to the scale).
+  fitness (no 1/σ: the reference code omits it and Adam is invariant to the scale). With
+  `es.top_directions` = b > 0 (ARS), the sum, the shaping and the 2n cover the best b pairs only.
 
 - A pair is θ + σε and θ − σε (`scale_noise`, `ANTITHETIC`); only rollouts with a finite
   return feed the observation statistics (`feeds_statistics`).
@@ -186,6 +187,24 @@ def training_returns(returns_n2: np.ndarray, lengths_n2: np.ndarray, shift: floa
     return returns_n2 - shift * lengths_n2
 
 
+def top_directions(train_returns_n2: np.ndarray, keep_n: np.ndarray, b: int) -> np.ndarray:
+    """ARS's top directions (Mania et al. 2018, V1-t/V2-t): the pairs an update uses.
+
+    `train_returns_n2` (n × 2) are the returns after `training_returns`; `keep_n` (bool, n) marks
+    the pairs with finite returns, k of them (`kept_k`, `best_k`). Returns a bool mask of shape
+    (n,): of the k kept pairs, the `b` whose max(R⁺, R⁻) is highest, ties to the lower pair index
+    (a stable sort); `keep_n` itself when b = 0 (the paper) or b >= k. A mask keeps the chosen
+    pairs in pair order, so they are shaped and summed in the same order as without it.
+    """
+    kept_k = np.flatnonzero(keep_n)
+    if b == 0 or b >= kept_k.size:
+        return keep_n
+    best_k = train_returns_n2[kept_k].max(axis=1)
+    use_n = np.zeros_like(keep_n)
+    use_n[kept_k[np.argsort(-best_k, kind="stable")[:b]]] = True
+    return use_n
+
+
 def raw_fitness(returns_n2: np.ndarray) -> np.ndarray:
     """`fitness_shaping = "none"`: the returns themselves, as float32."""
     return returns_n2.astype(np.float32)
@@ -262,10 +281,11 @@ def _tell(state: ESState, asked: Ask, told: Tell, strategy: Strategy) -> tuple[E
     cap = _next_cap(told.lengths_n2, es, asked.max_steps)
     if not keep_n.any():
         return _replace(state, obstat, cap, state.theta_d, state.opt), UpdateInfo(0.0, 0.0, dropped)
-    fitness_n2 = strategy.shape(training_returns(told.returns_n2, told.lengths_n2,
-                                                 es.reward_shift)[keep_n])
+    train_returns_n2 = training_returns(told.returns_n2, told.lengths_n2, es.reward_shift)
+    use_n = top_directions(train_returns_n2, keep_n, es.top_directions)
+    fitness_n2 = strategy.shape(train_returns_n2[use_n])
     weights_n = fitness_n2[:, 0] - fitness_n2[:, 1]
-    g_d = estimate_gradient(weights_n, asked.noise_idx_n[keep_n], noise, state.theta_d.size)
+    g_d = estimate_gradient(weights_n, asked.noise_idx_n[use_n], noise, state.theta_d.size)
     g_d /= fitness_n2.size
     loss_grad_d = -g_d + es.l2_coeff * state.theta_d
     delta_d, opt = strategy.step(state.opt, loss_grad_d)

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from escli import rundir
+from escli import numerics, rundir
 from escli.checkpoint import Checkpoint, CheckpointStore, load
 from escli.envs import make_rollout_env
 from escli.errors import CheckpointError, UsageError
@@ -33,6 +33,7 @@ class Evaluation:
     frames_per_step: int  # emulator frames per agent step (Atari frame skip; else 1)
     training_timesteps: int
     seed: int
+    numerics: dict | None = None  # the evaluating process's `numerics.host()`
 
     def as_dict(self, relative_to: Path | None = None) -> dict:
         """The JSON record; `checkpoint` relative to `relative_to` (a run directory) if given,
@@ -58,6 +59,7 @@ class Evaluation:
             "training_timesteps": self.training_timesteps,
             "training_frames": self.training_timesteps * self.frames_per_step,
             "seed": self.seed,
+            **({"numerics": self.numerics} if self.numerics else {}),
         } | ({"non_finite_episodes": int(r.size - finite.size)} if finite.size < r.size else {})
 
 
@@ -103,7 +105,7 @@ def evaluate(path: Path, episodes: int, seed: int = 0, warn=lambda msg: None,
         env.close()
     return Evaluation(ckpt.path, ckpt.state.iteration, spec.env.id, [e.ret for e in eps],
                       [e.length for e in eps], spec.env.frames_per_step,
-                      int(ckpt.counters.get("timesteps", 0)), seed)
+                      int(ckpt.counters.get("timesteps", 0)), seed, numerics.host())
 
 
 def save_to(evaluation: Evaluation, run_dir: Path) -> Path:

@@ -17,6 +17,7 @@ from rich.progress import (
 from rich.table import Table
 
 from escli.runlog import Counters, RunInfo, Summary
+from escli.words import plural
 
 
 def _fmt(value: Any, spec: str = ".1f") -> str:
@@ -42,8 +43,9 @@ class _Base:
         self.info = info
         what = f"resuming at iteration {info.resumed_at}" if info.resumed_at is not None else "new run"
         self.console.print(f"[bold]es train[/] {info.spec.name} · {info.spec.env.id} · "
-                           f"{info.num_params} parameters · {info.workers} workers · "
-                           f"{info.stepping} · {what}\n"
+                           f"{info.num_params} parameters · "
+                           f"{plural(info.workers, 'worker')} · "
+                           f"{info.stepping} · {info.numerics} numerics · {what}\n"
                            f"run directory: {info.run_dir}", highlight=False, soft_wrap=True)
 
     def warn(self, message: str) -> None:

@@ -97,6 +97,7 @@ class RunInfo:
     workers: int
     resumed_at: int | None  # iteration resumed from, None for a new run
     stepping: str = "gymnasium"  # how rollouts step the environment (envs.stepping)
+    numerics: str = "portable"  # the mode θ is computed in this session (escli.numerics)
 
 
 @dataclass(frozen=True)
@@ -179,29 +180,106 @@ class ProgressLog:
         atomic_write(self.path, out.getvalue().encode())
 
 
+def record_start(run_dir: Path, provenance: dict, software: dict, command: str) -> None:
+    """The first line of `RUN_DIR/history.jsonl`: where and in which numerics mode the run
+    was started (`provenance`: the mode, the master's and each distinct worker host's
+    kernels), the versions, the command."""
+    _append_history(run_dir, {"event": "start", "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                              "iteration": 0, "provenance": provenance, "software": software,
+                              "command": command})
+
+
 def record_resume(run_dir: Path, iteration: int, changes: list[Change], software: dict,
-                  command: str) -> None:
+                  command: str, provenance: dict | None = None,
+                  accepted_numerics: str | None = None) -> None:
     """Add one line to `RUN_DIR/history.jsonl` for a resume from `iteration`: when, the keys
-    changed (`shapes_theta` ones accepted with --accept-changes listed in `accepted`), the
-    versions, the command. Rewritten whole and atomically, so it is never half a line."""
-    entry = {"time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "iteration": iteration,
-             "changes": {c.key: [c.old, c.new] for c in changes},
+    changed (`shapes_theta` ones accepted with --accept-changes listed in `accepted`), where
+    and in which numerics mode it continued (`provenance`; `accepted_numerics`, the numerics
+    difference that --accept-changes let through), the versions, the command."""
+    entry = {"event": "resume", "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+             "iteration": iteration, "changes": {c.key: [c.old, c.new] for c in changes},
              "accepted": [c.key for c in changes if c.shapes_theta],
              "software": software, "command": command}
+    if provenance is not None:
+        entry["provenance"] = provenance
+    if accepted_numerics:
+        entry["accepted_numerics"] = accepted_numerics
+    _append_history(run_dir, entry)
+
+
+def _append_history(run_dir: Path, entry: dict[str, Any]) -> None:
+    """One line more, the file rewritten whole and atomically, so it is never half a line."""
     path = history_file(run_dir)
     old = path.read_bytes() if path.is_file() else b""
     atomic_write(path, old + (json.dumps(entry, ensure_ascii=False) + "\n").encode())
 
 
-def history(run_dir: Path) -> list[dict[str, Any]]:
-    """The run's resumes, oldest first (none if it never was resumed by this version)."""
+def history(run_dir: Path, starts: bool = False) -> list[dict[str, Any]]:
+    """The run's resumes, oldest first (none if it never was resumed by this version);
+    `starts`: the start line too (runs started before it was written have none)."""
     path = history_file(run_dir)
     if not path.is_file():
         return []
-    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line]
+    lines = [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line]
+    return [h for h in lines if starts or h.get("event", "resume") == "resume"]
 
 
 def accepted_changes(run_dir: Path) -> list[tuple[int, str]]:
     """(iteration, key) of every θ-shaping change a resume accepted: such a run is no longer
     the run its job.toml alone describes."""
     return [(h["iteration"], key) for h in history(run_dir) for key in h.get("accepted", [])]
+
+
+@dataclass(frozen=True)
+class MadeOn:
+    """Where a run was computed, from its history.jsonl (`made_on`)."""
+
+    modes: tuple[str, ...]  # the numerics modes its sessions computed in, in order
+    cpus: tuple[str, ...]  # their CPU models; "unrecorded" for sessions before the records
+    accepted: bool  # a resume let a numerics difference through (--accept-changes)
+
+    def __str__(self) -> str:
+        return f"{'+'.join(self.modes)} on {', '.join(self.cpus)}"
+
+    def retrain_anywhere(self) -> str:
+        """Where retraining it from job.toml gives its θ, said without reference to this
+        machine (the report's wording, the same on every CPU)."""
+        if self.accepted:
+            return "not from job.toml alone"
+        if self.modes == ("portable",):
+            return "its θ on any x86-64 CPU with AVX2"
+        if "unrecorded" in self.cpus:
+            return "unknown (CPU not recorded)"
+        if len(self.cpus) > 1:
+            return "its θ on no single CPU"
+        return f"its θ on {self.cpus[0]} only"
+
+    def retrain(self, here: dict[str, Any]) -> str:
+        """What retraining the run from its job.toml on the host `here` (`numerics.host()`)
+        gives: "the same θ", "another θ", or "unknown" (a CPU not recorded)."""
+        if self.accepted:
+            return "another θ"
+        if self.modes == ("portable",):
+            return "the same θ" if here.get("numerics") == "portable" else "another θ"
+        if "unrecorded" in self.cpus:
+            return "unknown"
+        return "the same θ" if self.cpus == (here.get("cpu"),) else "another θ"
+
+
+def made_on(run_dir: Path) -> MadeOn:
+    """Each session's numerics mode and CPU (master and worker hosts) from history.jsonl; a
+    run started before the start line was written began natively on an unrecorded CPU."""
+    lines = history(run_dir, starts=True)
+    modes: list[str] = []
+    cpus: list[str] = []
+    if not lines or lines[0].get("event") != "start":
+        modes.append("native")
+        cpus.append("unrecorded")
+    for h in lines:
+        made = h.get("provenance") or h.get("recorded")  # `recorded`: written in afterwards
+        mode = made["numerics"] if made else "native"
+        hosts = [made["master"], *made.get("workers", [])] if made else []
+        for m, cpu in [(mode, x.get("cpu", "unrecorded")) for x in hosts] or [(mode, "unrecorded")]:
+            modes += [m] if m not in modes else []
+            cpus += [cpu] if cpu not in cpus else []
+    return MadeOn(tuple(modes), tuple(cpus), any(h.get("accepted_numerics") for h in lines))

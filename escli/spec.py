@@ -124,6 +124,13 @@ class ESSpec(_Table):
                                 "(ARS's removal of the survival bonus: 1 for Hopper, Walker2d and "
                                 "Ant, 5 for Humanoid); 0 = the paper. Evaluations and every logged "
                                 "or printed return use the environment's own reward")
+    top_directions: int = Field(0, ge=0, description="ARS's top directions (Mania et al. 2018, "
+                                "V1-t/V2-t): the update uses only this many pairs, those with the "
+                                "highest max(R⁺, R⁻) of their training returns (after "
+                                "`reward_shift`; ties to the lower pair index), and the fitness "
+                                "shaping and the gradient's 2n cover those pairs only; at most "
+                                "`population`. Pairs with a non-finite return are left out first; "
+                                "if fewer remain, all of them are used. 0 = the paper (every pair)")
     obs_norm_prob: float = Field(0.01, ge=0.0, le=1.0, description="probability that one "
                                  "training rollout adds its observations to the normalisation "
                                  "statistics; each rollout (both members of a pair) is drawn on its "
@@ -166,6 +173,9 @@ class ESSpec(_Table):
         if cap not in CAP_MODES and not (isinstance(cap, int) and cap >= 1):
             raise ValueError(f"episode_cap: expected {', '.join(map(repr, CAP_MODES))} or a "
                              f"number of steps >= 1, got {cap!r}")
+        if self.top_directions > self.population:
+            raise ValueError(f"top_directions: at most population ({self.population}), got "
+                             f"{self.top_directions}")
         return self
 
 
@@ -263,6 +273,13 @@ class JobSpec(_Table):
                       "subdirectory: runs go to `OUT/<name>/seed-<seed>/`")
     seed: int = Field(0, ge=0, description="run seed: θ₀, the noise indices, the reset seeds, the "
                       "observation-statistics draws, the evaluation seeds, the VBN reference batch")
+    numerics: Literal["portable", "native"] = Field(
+        "portable", description="which float32 kernels compute θ: `portable`, the same bits on "
+        "every x86-64 CPU with AVX2 (OpenBLAS's Haswell kernels, numpy's loops capped at AVX2, "
+        "one BLAS thread; escli/numerics.py); `native`, this CPU's fastest kernels, so θ depends "
+        "on the CPU model. A run's job.toml without this key predates it and is native. Where "
+        "portable cannot be had (another architecture, a preset OPENBLAS_CORETYPE), `es train` "
+        "says so in one line and trains native")
     env: EnvSpec = Field(description="which environment to train on (required)")
     policy: PolicySpec = Field(PolicySpec(), description="the policy network and its action head")
     es: ESSpec = Field(ESSpec(), description="the strategy's hyperparameters")
@@ -433,11 +450,13 @@ def to_toml(spec: JobSpec) -> str:
 
 
 def from_toml(text: str, source: Path | str) -> JobSpec:
-    """Parse a resolved spec (a run's `job.toml` or a checkpoint's copy)."""
+    """Parse a resolved spec (a run's `job.toml` or a checkpoint's copy). One without a
+    `numerics` key was written before the key existed, by a run trained natively."""
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise SpecError(f"{source}: TOML syntax error: {e}") from None
+    raw.setdefault("numerics", "native")
     return validate(raw, source)
 
 

@@ -14,9 +14,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from escli import rundir, runlock
+from escli import numerics, rundir, runlock
 from escli.errors import SpecError, UsageError
-from escli.runlog import ProgressLog
+from escli.runlog import ProgressLog, made_on
 from escli.spec import from_toml
 
 RATE_ROWS = 10  # the ETA uses the pace of the last this-many iterations
@@ -41,6 +41,8 @@ class RunStatus:
     seconds_since_write: float  # since progress.csv was last written
     eta_seconds: float | None  # running runs with a timesteps or iterations budget only
     writer: dict[str, Any] | None  # the lock's holder: pid, host, since, command
+    made_on: str = "native on unrecorded"  # numerics modes and CPUs (`runlog.made_on`)
+    retrain_here: str = "unknown"  # what retraining it from job.toml gives on this CPU
 
     @property
     def fraction(self) -> float | None:
@@ -76,6 +78,7 @@ def run_status(run_dir: Path, now: float | None = None) -> RunStatus:
     writer = runlock.holder(run_dir)
     state = "running" if writer is not None else "finished" if spent else "stopped"
     now = time.time() if now is None else now
+    made = made_on(run_dir)
     return RunStatus(
         run_dir=str(run_dir), job=spec.name, env_id=spec.env.id, seed=spec.seed, state=state,
         iteration=iteration, timesteps=timesteps, budget_timesteps=b.timesteps,
@@ -83,7 +86,7 @@ def run_status(run_dir: Path, now: float | None = None) -> RunStatus:
         best_eval=max(evals) if evals else None, steps_per_s=_float(last, "steps_per_s"),
         seconds_since_write=max(now - os.stat(progress).st_mtime, 0.0),
         eta_seconds=_eta(rows, b.timesteps, b.iterations) if state == "running" else None,
-        writer=writer or None)
+        writer=writer or None, made_on=str(made), retrain_here=made.retrain(numerics.host()))
 
 
 def _eta(rows: list[dict[str, str]], budget_timesteps: int, budget_iterations: int

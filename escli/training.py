@@ -21,11 +21,19 @@ from typing import Any
 
 import numpy as np
 
-from escli import es, rundir, runlock
+from escli import es, numerics, rundir, runlock
 from escli.backends import Backend, RolloutConfig, make_backend
 from escli.checkpoint import CheckpointStore, software, version_changes
 from escli.envs import collect_reference_batch, make_env, stepping
-from escli.errors import DiskError, EsError, Interrupted, SpecError, UsageError, WorkerError
+from escli.errors import (
+    DiskError,
+    EsError,
+    Interrupted,
+    NumericsMismatch,
+    SpecError,
+    UsageError,
+    WorkerError,
+)
 from escli.interrupts import Signalled, StopSignals, disk_errors, write_errors
 from escli.policies import Policy, make_policy
 from escli.runlog import (
@@ -36,6 +44,7 @@ from escli.runlog import (
     Summary,
     progress_row,
     record_resume,
+    record_start,
 )
 from escli.spec import JobSpec, from_toml, override, spec_changes, to_toml
 from escli.tensorboard import TensorBoardLog, check_available
@@ -50,6 +59,7 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
     _check_workers(workers)
     if spec.log.tensorboard:
         check_available()
+    spec = _new_run_numerics(spec, reporter)
     run_dir = check_new_run(spec, out_root)
     policy, cfg, ref_steps, how = _build(spec)
     state = es.ESState.initial(policy.init_theta(es.init_rng(spec.seed)),
@@ -64,9 +74,12 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
                               "no run was started; free the space and train again"):
                 rundir.atomic_write(job, to_toml(spec).encode())
                 ProgressLog(rundir.progress_file(run_dir)).create()
+                made = provenance(backend, reporter)
+                record_start(run_dir, made, software(), " ".join(["es", *sys.argv[1:]]))
             trainer = Trainer(spec, run_dir, backend, state, Counters(timesteps=ref_steps),
-                              reporter, _policy_arrays(cfg))
-            reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers, None, how))
+                              reporter, _policy_arrays(cfg), made)
+            reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers, None, how,
+                                   made["numerics"]))
             return trainer.run(initial=True)
 
 
@@ -129,6 +142,7 @@ def _resume_locked(run_dir, job, reporter, timesteps, iterations, workers, overr
         reporter.warn(f"accepted {c} from iteration {ckpt.state.iteration}; recorded in "
                       f"{rundir.history_file(run_dir)}: this run is no longer reproducible from "
                       "its job.toml alone")
+    accepted_numerics = _resume_numerics(spec, ckpt, reporter, accept_changes)
     changed = version_changes(ckpt.software)
     if changed:
         reporter.warn(f"{ckpt.path}: made with other versions ({', '.join(changed)}); the run "
@@ -141,17 +155,80 @@ def _resume_locked(run_dir, job, reporter, timesteps, iterations, workers, overr
         _warn_if_exposed(spec, reporter)
         with write_errors(run_dir, "job.toml, history.jsonl or progress.csv",
                           "its checkpoints are intact; free the space and resume again"):
+            made = provenance(backend, reporter)
             rundir.atomic_write(job, to_toml(spec).encode())
             record_resume(run_dir, ckpt.state.iteration, changes, software(),
-                          " ".join(["es", *sys.argv[1:]]))
+                          " ".join(["es", *sys.argv[1:]]), made, accepted_numerics)
             log = ProgressLog(rundir.progress_file(run_dir))
             log.truncate_after(ckpt.state.iteration)
         trainer = Trainer(spec, run_dir, backend, ckpt.state, Counters(**ckpt.counters), reporter,
-                          _policy_arrays(cfg))
+                          _policy_arrays(cfg), made)
         reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers,
-                               ckpt.state.iteration, how))
+                               ckpt.state.iteration, how, made["numerics"]))
         # stopped during θ0's evaluation: iteration 0 is checkpointed but row 0 never written
         return trainer.run(initial=ckpt.state.iteration == 0 and not log.rows())
+
+
+def _new_run_numerics(spec: JobSpec, reporter: Reporter) -> JobSpec:
+    """The spec a new run trains with: a portable job where this process cannot give portable
+    numerics trains native, said in one line, and its job.toml says native."""
+    if spec.numerics == "native":
+        _require_native()
+        return spec
+    problems = numerics.problems()
+    if problems:
+        reporter.warn(f"numerics = 'portable' cannot be had here ({'; '.join(problems)}): "
+                      "training native, and the run's job.toml says so")
+        return override(spec, {"numerics": "native"})
+    return spec
+
+
+def _require_native() -> None:
+    """A native job needs a process that did not pin the portable kernels at import."""
+    if numerics.requested() == "portable":
+        raise NumericsMismatch(
+            f"numerics = 'native', but this process pinned the portable kernels when escli was "
+            f"imported; set {numerics.ENV_VAR}=native before importing escli (the es command "
+            "does so itself)")
+
+
+def _resume_numerics(spec: JobSpec, ckpt, reporter: Reporter, accept: bool) -> str | None:
+    """Whether this process computes as the run did; the difference, if --accept-changes let
+    it through (None when there is none). A portable run needs portable numerics here; a
+    native run the kernels its checkpoint records (a checkpoint from before these records has
+    none to compare)."""
+    here = numerics.host()
+    if spec.numerics == "native":
+        _require_native()
+        made = (ckpt.provenance or {}).get("master")
+        if made is None or numerics.same_kernels(made, here):
+            return None
+        what = (f"a native run made on {numerics.kernels(made)}, resumed on "
+                f"{numerics.kernels(here)}")
+    else:
+        problems = numerics.problems()
+        if not problems:
+            return None
+        what = f"a portable run, but here {'; '.join(problems)}"
+    if not accept:
+        raise UsageError(f"{ckpt.path}: {what}: θ would differ from an uninterrupted run's; "
+                         "resume it where its numerics can be had, or continue anyway: "
+                         "es resume --accept-changes")
+    reporter.warn(f"accepted: {what}; recorded in history.jsonl")
+    return what
+
+
+def provenance(backend: Backend, reporter: Reporter) -> dict[str, Any]:
+    """Where and how this session computes θ: the mode (portable only if the master and every
+    worker host give it), the master's and each distinct worker host's `numerics.host()`."""
+    master, workers = numerics.host(), backend.hosts()
+    native = [h for h in [master, *workers] if h["numerics"] != "portable"]
+    if master["numerics"] == "portable" and native:
+        reporter.warn("numerics: some workers cannot give portable numerics ("
+                      + "; ".join(numerics.kernels(h) for h in native) + "); this session "
+                      "computes natively")
+    return {"numerics": "native" if native else "portable", "master": master,
+            "workers": workers}
 
 
 def check_new_run(spec: JobSpec, out_root: Path) -> Path:
@@ -254,9 +331,10 @@ class Trainer:
     """Owns the loop of one session over one run directory."""
 
     def __init__(self, spec: JobSpec, run_dir: Path, backend: Backend, state: es.ESState,
-                 counters: Counters, reporter: Reporter, policy_arrays: dict[str, np.ndarray]):
+                 counters: Counters, reporter: Reporter, policy_arrays: dict[str, np.ndarray],
+                 provenance: dict[str, Any] | None = None):
         self.spec, self.run_dir, self.backend, self.reporter = spec, run_dir, backend, reporter
-        self.policy_arrays = policy_arrays
+        self.policy_arrays, self.provenance = policy_arrays, provenance
         self.state, self.counters = state, counters
         self.strategy = es.Strategy.of(spec.es, spec.seed, backend.noise)
         self.log = ProgressLog(rundir.progress_file(run_dir))
@@ -368,7 +446,7 @@ class Trainer:
             if evaluated is not None and evaluated.improved:
                 with disk_errors(self.store.directory):
                     self.store.save_best(self.state, self._counters(), self.spec_toml,
-                                         self.policy_arrays)
+                                         self.policy_arrays, self.provenance)
         self.reporter.iteration(row, self.counters)
         if evaluated is not None and evaluated.non_finite:
             self.reporter.warn(f"iteration {row['iteration']}: {evaluated.non_finite} of "
@@ -408,7 +486,8 @@ class Trainer:
         if self._saved_at == self.state.iteration and self.store.periodic():
             return
         with self.signals.critical(), disk_errors(self.store.directory):
-            self.store.save(self.state, self._counters(), self.spec_toml, self.policy_arrays)
+            self.store.save(self.state, self._counters(), self.spec_toml, self.policy_arrays,
+                            self.provenance)
         self._saved_at = self.state.iteration
 
     def _counters(self) -> dict[str, Any]:

@@ -2,7 +2,7 @@
 
     python results/table1.py run [--table T] [--out DIR]  # train / resume / evaluate what is missing
     python results/table1.py status [--out DIR]   # the plan's runs (escli.status), not started too
-    python results/table1.py verify [--out DIR] [--match GLOB]  # re-evaluate: its evaluation.json?
+    python results/table1.py verify [--out DIR] [--match GLOB] [--record]  # re-evaluate: its evaluation.json?
 
 Seeds 0-5 were fixed before any run; the order is the cheap environments first (all six
 seeds), then Hopper and Walker2d seeds 0-2, then their seeds 3-5 as time allows. Each run is
@@ -25,8 +25,8 @@ import sys
 from fnmatch import fnmatch
 from pathlib import Path
 
-from escli import rundir
-from escli.runlog import ProgressLog
+from escli import numerics, rundir
+from escli.runlog import ProgressLog, made_on
 from escli.spec import from_toml, load_spec
 from escli.status import run_status
 
@@ -110,22 +110,36 @@ def status(out: Path) -> None:
               f"({st.fraction or 0:.0%}), {evaluated}")
 
 
-def verify(out: Path, match: str = "*") -> None:
+def verify(out: Path, match: str = "*", record: bool = False) -> None:
     """Re-run every recorded evaluation (of the runs whose path under `out` matches the glob
-    `match`); any return that differs is reported and fails."""
-    from escli.evaluation import evaluate
+    `match`); any return that differs is reported and fails. Each line also says in which
+    numerics the record was made, where the run was trained (`runlog.made_on`) and what a
+    retrain on this CPU gives. `record`: rewrite each evaluation.json made outside portable
+    numerics with this process's evaluation (run it in a portable process), after which the
+    records verify on every x86-64 CPU with AVX2."""
+    from escli.evaluation import evaluate, save_to
 
-    bad = 0
+    here, bad = numerics.host(), 0
+    if record and here["numerics"] != "portable":
+        raise SystemExit("verify --record needs portable numerics: " + "; ".join(numerics.problems()))
     for run in rundir.find_runs(out):
-        record = rundir.evaluation_file(run)
-        if not record.is_file() or not fnmatch(str(run.relative_to(out)), match):
+        path = rundir.evaluation_file(run)
+        if not path.is_file() or not fnmatch(str(run.relative_to(out)), match):
             continue
-        saved = json.loads(record.read_text(encoding="utf-8"))
+        saved = json.loads(path.read_text(encoding="utf-8"))
         got = evaluate(run / saved["checkpoint"], saved["episodes"], saved["seed"])
         same = got.returns == saved["returns"] and got.lengths == saved["lengths"]
-        bad += not same
+        mode = (saved.get("numerics") or {}).get("numerics", "native")
+        made = made_on(run)
+        rewrite = record and mode != "portable"
+        bad += not same and not rewrite
         print(f"{run.relative_to(out)}: {'same' if same else 'DIFFERENT'} "
-              f"({saved['return_mean']:.2f} over {saved['episodes']} episodes)")
+              f"({saved['return_mean']:.2f} over {saved['episodes']} episodes; recorded in "
+              f"{mode} numerics; trained {made}; a retrain here gives {made.retrain(here)})"
+              + (f"; re-recorded in portable numerics: {got.as_dict()['return_mean']:.2f}"
+                 if rewrite else ""), flush=True)
+        if rewrite:
+            save_to(got, run)
     if bad:
         raise SystemExit(f"{bad} runs did not evaluate to their evaluation.json")
 
@@ -136,6 +150,9 @@ if __name__ == "__main__":
     parser.add_argument("--out", type=Path, default=ROOT / "results")
     parser.add_argument("--table", choices=sorted(TABLES), default="faithful",
                         help="run only: which table's runs")
+    parser.add_argument("--record", action="store_true",
+                        help="verify only: rewrite the evaluation.json files not recorded in "
+                             "portable numerics with this (portable) process's evaluation")
     parser.add_argument("--match", default="*",
                         help="verify only: the runs whose path under --out matches this glob, "
                              "e.g. 'atari-*/*'")
@@ -143,6 +160,6 @@ if __name__ == "__main__":
     if a.what == "run":
         run_all(a.out.resolve(), a.table)
     elif a.what == "verify":
-        verify(a.out.resolve(), a.match)
+        verify(a.out.resolve(), a.match, a.record)
     else:
         status(a.out.resolve())

@@ -1,29 +1,47 @@
-"""Write the README's "Results" block from results/report (made by `es report`).
+"""Write the README's results block and docs/results.md's generated blocks.
 
-    es report results --out results/report --complete && python results/update_readme.py
+    es report results --out results/report --complete --videos && python results/update_readme.py
+    python results/update_readme.py --check    # exit 1 if a block is not what this writes now
 
-Replaces the text between `<!-- results:start -->` and `<!-- results:end -->` in README.md:
-Table 1 (the paper's ratios beside ours, every row), how many seeds each row has, the time
-per run, and the figure; the second Table 1 (es beyond the paper), where the report has one;
-then Table 2's rows, their median human-normalised score and what separates them from
-the paper's, and the Figure 2 reproduction, once the report has them. Nothing in it is
-typed by hand: it is what the report says.
+README.md, between `<!-- results:start -->` and `<!-- results:end -->`: Table 1 (the paper's
+ratios beside ours), how many seeds each row has and the time per seed, the grid figure, the
+second Table 1 (es beyond the paper) where the report has one, Table 2's rows with their median
+human-normalised score, a few GIFs, and one generated sentence per table on where we stand
+against the paper. All of it is read from the report's CSVs and notes (`results/report/`).
+
+docs/results.md, between `<!-- results:NAME:start -->` and `<!-- results:NAME:end -->`: the
+detail of every run the report holds (the runs its `*_runs.csv` list, so the page moves with
+the report, never ahead of it), read from the run directories themselves: each seed's final
+evaluation and first crossing of every TRPO level, each Atari run's cost and curve in tenths,
+Figure 2's runs, and the figures. Nothing in a block is typed by hand.
 """
 
 from __future__ import annotations
 
 import csv
 import re
+import sys
 from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
-from escli.reporting import curve_stem
+import numpy as np
+
+from escli.reporting import curve_stem, frame_skip_sets, load_run, paper
+from escli.reporting.runs import Run, find_runs
+from escli.reporting.tables import first_crossing
+from escli.words import listing, plural
 
 ROOT = Path(__file__).resolve().parent.parent
-REPORT = ROOT / "results" / "report"
+RESULTS = ROOT / "results"
+REPORT = RESULTS / "report"
+README = ROOT / "README.md"
+RESULTS_MD = ROOT / "docs" / "results.md"
 REACHING = "seeds reaching TRPO's final score"  # a table1_layout.csv column
 ORDER = ["HalfCheetah", "Hopper", "InvertedDoublePendulum", "InvertedPendulum", "Swimmer",
          "Walker2d"]  # the paper's Table 1 rows
+SEEDS = 6  # seeds 0-5 per Table 1 environment, fixed before any run
+PCTS = (25, 50, 75, 100)
 
 
 def _rows(name: str) -> list[dict[str, str]]:
@@ -34,74 +52,124 @@ def _rows(name: str) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+def _env(cell: str) -> str:
+    """'Hopper (hopper-beyond)' → 'Hopper'."""
+    return cell.split(" (")[0]
+
+
+def _count(text: str) -> int:
+    return int(text.replace(",", ""))
+
+
+# ---- README.md ------------------------------------------------------------------------------
+
+T1_HEAD = ["| environment | paper 25 % | 50 % | 75 % | 100 % | ours 25 % | 50 % | 75 % | 100 % | "
+           "seeds reaching TRPO's final score | seeds done | minutes per seed |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+
 def _table1_rows(stem: str, envs: list[str]) -> list[str]:
     """The README's rows of one Table 1 (`stem`: table1 or table1_beyond), one per env."""
-    layout = {r["environment (job)"].split(" (")[0]: r for r in _rows(f"{stem}_layout.csv")}
+    layout = {_env(r["environment (job)"]): r for r in _rows(f"{stem}_layout.csv")}
     runs = defaultdict(list)
     for r in _rows(f"{stem}_runs.csv"):
         runs[r["env"].removesuffix("-v5")].append(r)
-    lines = ["| environment | paper 25 % | 50 % | 75 % | 100 % | ours 25 % | 50 % | 75 % | "
-             "100 % | seeds reaching TRPO's final score | seeds done | minutes per seed |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = list(T1_HEAD)
     for env in envs:
         row, done = layout.get(env), runs.get(env, [])
-        finished = [r for r in done if int(r["timesteps"].replace(",", ""))
-                    >= int(r["budget"].replace(",", ""))]
+        finished = [r for r in done if _count(r["timesteps"]) >= _count(r["budget"])]
         minutes = (f"{sum(float(r['wall-clock (min)']) for r in finished) / len(finished):.1f}"
                    if finished else "—")
         if row is None:
-            lines.append(f"| {env} | | | | | not finished yet | | | | | 0 of 6 | — |")
+            lines.append(f"| {env} | | | | | not finished yet | | | | | 0 of {SEEDS} | — |")
             continue
-        cells = [row[f"paper {p}%"] for p in (25, 50, 75, 100)]
-        ours = [row[f"ours {p}%"] for p in (25, 50, 75, 100)]
+        cells = [row[f"paper {p}%"] for p in PCTS]
+        ours = [row[f"ours {p}%"] for p in PCTS]
         lines.append(f"| {env} | " + " | ".join(cells) + " | " + " | ".join(ours)
-                     + f" | {row[REACHING]} | {len(finished)} of 6 | {minutes} |")
+                     + f" | {row[REACHING]} | {len(finished)} of {SEEDS} | {minutes} |")
     return lines
 
 
+def _ratio(cell: str) -> float:
+    """A Table 1 'ours' cell's mean ratio ('0.58 (0.19–1.31)' → 0.58; '—' → +∞)."""
+    head = cell.split(" ")[0]
+    return float("inf") if head == "—" else float(head)
+
+
+def _standing(rows: list[dict[str, str]]) -> tuple[int, int, list[str]]:
+    """(levels where our mean ratio is at most the paper's, levels, 'Env at 25 and 75 %' for
+    each environment with a level where it is above the paper's or not reached)."""
+    better, worse = 0, []
+    for row in rows:
+        pcts = [str(p) for p in PCTS if _ratio(row[f"ours {p}%"]) > float(row[f"paper {p}%"])]
+        better += len(PCTS) - len(pcts)
+        if pcts:
+            worse.append(f"{_env(row['environment (job)'])} at {listing(pcts)} %")
+    return better, len(rows) * len(PCTS), worse
+
+
+def _standing_sentence(rows: list[dict[str, str]], who: str) -> str:
+    better, levels, worse = _standing(rows)
+    text = (f"Where we stand: {who} needs at most the paper's ratio at {better} of "
+            f"{plural(levels, 'level')}")
+    if worse:
+        text += (f"; it needs more, or does not reach the level within the budget, for "
+                 f"{listing(worse)}")
+    return text + "."
+
+
+def _goal_sentence(rows: list[dict[str, str]]) -> str:
+    """Whether the departed rows meet the goal set for them: every seed at TRPO's final score
+    and the mean there no later than TRPO."""
+    met = []
+    for row in rows:
+        reached, seeds = (int(x) for x in row[REACHING].split(" of "))
+        if reached == seeds and _ratio(row["ours 100%"]) <= 1.0:
+            met.append(_env(row["environment (job)"]))
+    return ("The goal set for these jobs, every seed at TRPO's final score and the mean there "
+            "no later than TRPO (a 100 % ratio of at most 1.00), is met by "
+            + (listing(met) if met else "no row yet") + ".")
+
+
 def block() -> str:
-    return "\n".join([
-        "Ratio of ES timesteps to TRPO timesteps at 25/50/75/100 % of TRPO's final score (lower "
-        "is better; `—`: not reached within the budget, 1.25 × the paper's ES timesteps), our "
-        "runs beside the paper's Table 1; in brackets the range of the seeds' own ratios "
-        "(`n.r.`: a seed that never reached the level), and how many seeds reach TRPO's final "
-        "score at all. From [results/report/table1.md](results/report/table1.md) "
-        "(which also has the timesteps themselves, a note on every level where we are worse, "
-        "and each run's cost). Seeds 0-5 per environment were fixed before any run; the report "
-        "takes the runs that have used their whole budget (`es report --complete`), so a row "
-        "with fewer seeds is the mean of those finished so far. Machine: 2 cores; made by "
-        "`python results/table1.py run`, then `es report results --out results/report "
-        "--complete`.",
+    """The README's results block."""
+    faithful = _rows("table1_layout.csv")
+    lines = [
+        "**Table 1.** Ratio of ES timesteps to TRPO timesteps at 25/50/75/100 % of TRPO's final "
+        "score (lower is better; `—`: not reached within the budget, 1.25 × the paper's ES "
+        "timesteps), ours beside the paper's. In brackets, the range of the seeds' own ratios "
+        "(`n.r.`: a seed that never reached the level). A row with fewer seeds done is the mean "
+        "of those finished so far. From [results/report/table1.md](results/report/table1.md).",
         "",
         *_table1_rows("table1", ORDER),
         "",
-        "![Table 1 learning curves](results/report/figures/table1-grid.png)",
-        *beyond(),
-        *atari(),
-    ])
+    ]
+    if faithful:
+        lines += [_standing_sentence(faithful, "our mean curve"), ""]
+    lines.append("![Table 1 learning curves](results/report/figures/table1-grid.png)")
+    return "\n".join([*lines, *beyond(), *atari()])
+
+
+def _departed() -> list[dict[str, str]]:
+    return [r for r in _rows("table1_beyond_layout.csv")
+            if r["differs from the paper"] != "nothing (Table 1's row)"]
 
 
 def beyond() -> list[str]:
     """The second Table 1 (es beyond the paper): its departed rows, where the report has any."""
-    departed = [r["environment (job)"].split(" (")[0] for r in _rows("table1_beyond_layout.csv")
-                if r["differs from the paper"] != "nothing (Table 1's row)"]
+    departed = _departed()
     if not departed:
         return []
-    envs = [env for env in ORDER if env in departed]
-    stems = dict.fromkeys(curve_stem(r["job"], r["env"]) for r in _rows("table1_beyond_runs.csv"))
-    gifs = [s for s in stems if (REPORT / "figures" / f"{s}.gif").is_file()]
+    envs = [env for env in ORDER if env in {_env(r["environment (job)"]) for r in departed}]
+    how = listing(f"`{d}`" for d in dict.fromkeys(r["differs from the paper"] for r in departed))
     return [
-        "", "**Table 1, es beyond the paper.** The same jobs with `es.reward_shift = 1` (each "
-        "training rollout ranked by its return less 1 per step, ARS's removal of the alive "
-        "bonus; measured in [docs/ablations.md](docs/ablations.md)), 12.5 M timesteps for every "
-        "seed: [jobs/beyond/](jobs/beyond/). Scores are the environment's own reward, as above. "
-        "The other four rows are Table 1's. From "
-        "[results/report/table1_beyond.md](results/report/table1_beyond.md); made by "
-        "`python results/table1.py run --table beyond`, then the same `es report`; 2 cores.", "",
+        "", f"**Table 1, es beyond the paper.** The rows trained with a departure from the "
+        f"paper's method that [docs/ablations.md](docs/ablations.md) measured ({how}; the jobs: "
+        "[jobs/beyond/](jobs/beyond/)). Scores are the environment's own reward. The other rows "
+        "are Table 1's. From [results/report/table1_beyond.md](results/report/table1_beyond.md).",
+        "",
         *_table1_rows("table1_beyond", envs), "",
-        "![Table 1, es beyond the paper: learning curves]"
-        "(results/report/figures/table1-beyond-grid.png)",
-        *([""] + [f"![{s}](results/report/figures/{s}.gif)" for s in gifs] if gifs else []),
+        _standing_sentence(departed, "the shifted mean curve") + " " + _goal_sentence(departed),
     ]
 
 
@@ -110,27 +178,40 @@ T2 = ["game", "job", "seeds", "our score", "θ₀'s score", "eval episodes", "ou
       "ES FF 1 hour (paper)", "A3C FF 1 day", "DQN"]
 
 
+def _above_paper(rows: list[dict[str, str]]) -> str:
+    """The generated sentence naming the games where our score is above the paper's ES."""
+    games = list(dict.fromkeys(r["game"] for r in rows
+                               if r["ES FF 1 hour (paper)"] not in ("", "—")
+                               and float(r["our score"].split(" ")[0])
+                               > float(r["ES FF 1 hour (paper)"])))
+    return ("Our score is above the paper's ES on " + listing(games) if games
+            else "Our score is below the paper's ES on every game") + "."
+
+
+def _gifs() -> dict[str, str]:
+    """A few GIFs, job → its stem: the best θ of each es-beyond group and of Table 2's longest
+    run, where `es report --videos` made one."""
+    runs = _rows("table1_beyond_runs.csv")
+    runs += sorted(_rows("table2_runs.csv"), key=lambda r: -_count(r["timesteps"]))[:1]
+    stems = {r["job"]: curve_stem(r["job"], r["env"]) for r in runs}
+    return {job: s for job, s in stems.items() if (REPORT / "figures" / f"{s}.gif").is_file()}
+
+
 def atari() -> list[str]:
-    """Table 2's rows (a selection of its columns) and the Figure 2 images, where there are any."""
+    """Table 2's rows (a selection of its columns), its notes, and the GIFs."""
     lines = []
     rows = _rows("table2.csv")
     if rows:
-        lines += ["", "Table 2, Atari, from [results/report/table2.md](results/report/table2.md): "
-                  "our score (`es evaluate`, 10 episodes, up to 30 no-ops) beside the paper's.", "",
-                  "| " + " | ".join(T2) + " |", "|" + "---|" * len(T2),
+        lines += ["", "**Table 2, Atari.** Our score (`es evaluate`, 10 episodes, up to 30 no-ops) "
+                  "beside the paper's. From [results/report/table2.md](results/report/table2.md).",
+                  "", "| " + " | ".join(T2) + " |", "|" + "---|" * len(T2),
                   *["| " + " | ".join(r[c] for c in T2) + " |" for r in rows]]
-        notes = _table2_notes()
-        lines += [line for note in notes for line in ("", note)]
-        stems = dict.fromkeys(curve_stem(r["job"], r["env"]) for r in _rows("table2_runs.csv"))
-        lines += ["", "Each game's curve (evaluations and the population's mean return per "
-                  "update) and, where `es report --videos` made one, a GIF of its best.npz:", "",
-                  *[f"![{s}](results/report/figures/{s}.png)" + _gif(s) for s in stems
-                    if (REPORT / "figures" / f"{s}.png").is_file()]]
-    figures = sorted((REPORT / "figures").glob("figure2-*.png"))
-    if figures:
-        lines += ["", "The paper's Figure 2 (frame skip 1-4 at equal weight updates; "
-                  "`python results/figure2.py run`, drawn by `es report`):", "",
-                  *[f"![{f.stem}](results/report/figures/{f.name})" for f in figures]]
+        lines += ["", *_table2_notes(), _above_paper(rows)]  # one paragraph
+    gifs = _gifs()
+    if gifs:
+        lines += ["", f"The best θ of {listing(f'`{job}`' for job in gifs)} "
+                  "(`es report --videos`):",
+                  " ".join(f"![{s}](results/report/figures/{s}.gif)" for s in gifs.values())]
     return lines
 
 
@@ -144,22 +225,269 @@ def _table2_notes() -> list[str]:
     return [line for line in text.splitlines() if line.startswith(T2_NOTES)]
 
 
+# ---- docs/results.md: every run of the report, read from its run directory ------------------
+
+def _report_runs(stem: str) -> list[Run]:
+    """The runs a report table was made of (its runs CSV), loaded from their directories."""
+    runs = []
+    for r in _rows(f"{stem}_runs.csv"):
+        run_dir = RESULTS / r["job"] / f"seed-{r['seed']}"
+        if (run_dir / "progress.csv").is_file():
+            runs.append(load_run(run_dir))
+    return runs
+
+
+def _costs() -> dict[tuple[str, int], dict[str, str]]:
+    """(job, seed) → its row of the report's runs CSVs (minutes, machine)."""
+    return {(r["job"], int(r["seed"])): r for stem in ("table1", "table1_beyond", "table2")
+            for r in _rows(f"{stem}_runs.csv")}
+
+
+def _final(run: Run) -> str:
+    """evaluation.json as 'mean ± std (min–max; n episodes)'."""
+    e = run.evaluation
+    if not e:
+        return "—"
+    return (f"{e['return_mean']:.1f} ± {e['return_std']:.1f} ({e['return_min']:.1f} to "
+            f"{e['return_max']:.1f}; {plural(e['episodes'], 'episode')})")
+
+
+def _final_length(run: Run) -> str:
+    lengths = (run.evaluation or {}).get("lengths") or []
+    return f"{np.mean(lengths):,.0f}" if lengths else "—"
+
+
+def _best(run: Run) -> str:
+    """The best training evaluation and the update that gave it."""
+    ev = run.evaluations
+    if not ev.values_k.size:
+        return "—"
+    k = int(np.argmax(ev.values_k))
+    return f"{ev.values_k[k]:.1f} (update {ev.iterations_k[k]})"
+
+
+def _minutes(run: Run) -> str:
+    return f"{run.time_s / 60:,.1f}"
+
+
+def _cores(run: Run, costs: dict[tuple[str, int], dict[str, str]]) -> str:
+    return costs.get((run.name, run.seed), {}).get("machine", "—")
+
+
+def _table(head: list[str], rows: list[list[str]]) -> list[str]:
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+            *["| " + " | ".join(row) + " |" for row in rows]]
+
+
+def _sorted_t1(runs: list[Run]) -> list[Run]:
+    order = {env: i for i, env in enumerate(ORDER)}
+    return sorted(runs, key=lambda r: (order.get(r.env_id.removesuffix("-v5"), len(order)),
+                                       r.name, r.seed))
+
+
+def levels_block() -> str:
+    """TRPO's score at each level of every Table 1 environment (the paper's Table 3)."""
+    rows = []
+    for env in ORDER:
+        levels = paper.levels_for(f"{env}-v5")
+        rows.append([env, *[f"{lv.trpo_score:,.2f} at {lv.trpo_timesteps:,}" for lv in levels]])
+    return "\n".join(["The paper's Table 3: TRPO's score at 25/50/75/100 % of its progress, and "
+                      "the TRPO timesteps it took (from `escli/reporting/data/table3.csv`).", "",
+                      *_table(["environment", *[f"{p} %" for p in PCTS]], rows)])
+
+
+def seeds_block(stem: str) -> str:
+    """One row per run of a Table 1: its final evaluation, its best training evaluation, the
+    timesteps at which its own curve first reaches each TRPO level, and what it cost."""
+    runs, costs = _sorted_t1(_report_runs(stem)), _costs()
+    if not runs:
+        return "No finished runs in the report yet."
+    rows = []
+    for r in runs:
+        hits = [first_crossing(r.timesteps_k, r.eval_k, lv.trpo_score)
+                for lv in paper.levels_for(r.env_id)]
+        rows.append([r.env_id.removesuffix("-v5"), r.name, str(r.seed), _final(r),
+                     _final_length(r), _best(r),
+                     *["—" if h is None else f"{h:,.0f}" for h in hits],
+                     f"{r.timesteps_k[-1]:,.0f}", _minutes(r), _cores(r, costs)])
+    total = sum(r.time_s for r in runs) / 60
+    head = ["environment", "job", "seed", "final evaluation (`es evaluate`)",
+            "its mean episode length", "best training evaluation",
+            *[f"first at TRPO's {p} % score" for p in PCTS], "curve ends at", "minutes",
+            "machine"]
+    return "\n".join([
+        f"{plural(len(runs), 'run')}, {plural(round(total), 'minute')} of training in all. 'first at': the "
+        "timesteps at which the seed's own evaluation curve first reaches the level (`—`: "
+        "never, within its budget), the crossings behind the brackets of the table in the "
+        "README. 'curve ends at': its last evaluation's timesteps.", "", *_table(head, rows)])
+
+
+def _tenths(run: Run) -> list[str]:
+    """The population's mean return over each tenth of the run's updates."""
+    values = run.population.values_k
+    if values.size < 10:
+        return ["—"] * 10
+    return [f"{np.mean(part):,.1f}" for part in np.array_split(values, 10)]
+
+
+def _progress_rows(run: Run) -> list[dict[str, str]]:
+    with open(run.run_dir / "progress.csv", newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def _column(rows: list[dict[str, str]], name: str) -> np.ndarray:
+    return np.array([float(r[name]) for r in rows if r.get(name) and r["iteration"] != "0"])
+
+
+def table2_block() -> str:
+    """One row per Table 2 run: its cost, its training, its final score, the paper's."""
+    runs, costs = _report_runs("table2"), _costs()
+    if not runs:
+        return "No finished Atari runs in the report yet."
+    rows = []
+    for r in runs:
+        progress = _progress_rows(r)
+        lengths, speed = _column(progress, "episode_len_mean"), _column(progress, "steps_per_s")
+        ref = paper.atari_for(r.env_id)
+        random, human = paper.random_human().get(paper.atari_slug(r.env_id), (None, None))
+        ev = r.evaluations.values_k
+        rows.append([
+            ref.game if ref else r.env_id, r.name, str(r.seed), _minutes(r),
+            f"{r.population.values_k.size:,}",
+            f"{r.timesteps:,}", f"{np.median(speed):,.0f}" if speed.size else "—",
+            f"{np.mean(lengths):,.0f}" if lengths.size else "—",
+            "—" if r.theta0_eval is None else f"{r.theta0_eval:.1f}",
+            f"{ev.min():.1f} to {ev.max():.1f}" if ev.size else "—", _best(r), _final(r),
+            _final_length(r), "—" if random is None else f"{random:,.1f}",
+            "—" if human is None else f"{human:,.1f}",
+            "—" if ref is None or ref.es_ff_1hour is None else f"{ref.es_ff_1hour:,.1f}",
+            _cores(r, costs)])
+    total = sum(r.time_s for r in runs) / 60
+    head = ["game", "job", "seed", "minutes", "updates", "agent steps",
+            "agent steps/s (median over updates)", "training episode length (mean over updates)",
+            "θ₀'s evaluation", "training evaluations (lowest to highest)",
+            "best training evaluation", "final evaluation (`es evaluate`)",
+            "its mean episode length", "random play", "human play", "paper's ES", "machine"]
+    return "\n".join([
+        f"{plural(len(runs), 'run')}, {plural(round(total), 'minute')} of training in all. Lengths and "
+        "speeds are in agent steps (4 frames each). Random and human play: DeepMind's dqn_zoo "
+        "table (`escli/reporting/data/atari_random_human.csv`).", "", *_table(head, rows)])
+
+
+def population_block() -> str:
+    """Each Table 2 run's population mean return, averaged over each tenth of its updates."""
+    runs = _report_runs("table2")
+    if not runs:
+        return "No finished Atari runs in the report yet."
+    rows = [[r.name, str(r.seed), f"{r.population.values_k.size:,}", *_tenths(r)]
+            for r in runs]
+    return "\n".join(["The population's mean training return (progress.csv's `return_mean`), "
+                      "averaged over each tenth of the run's updates: how each run climbed.", "",
+                      *_table(["job", "seed", "updates", *[f"tenth {i}" for i in range(1, 11)]],
+                              rows)])
+
+
+def _figure2_runs() -> list[Run]:
+    warnings: list[str] = []
+    root = RESULTS / "figure2"
+    runs = find_runs(root, warnings) if root.is_dir() else []
+    return [r for group in frame_skip_sets(runs).values() for r in group]
+
+
+def figure2_block() -> str:
+    """The paper's Figure 2: each frame skip's run, its cost and how far it climbed."""
+    runs = _figure2_runs()
+    lines = []
+    if runs:
+        rows = []
+        for r in runs:
+            pop = r.population.values_k
+            first = f"{np.mean(pop[:10]):.1f}" if pop.size else "—"
+            last = f"{np.mean(pop[-10:]):.1f}" if pop.size else "—"
+            rows.append([str(r.frame_skip), r.name, str(r.seed), f"{pop.size:,}", _minutes(r),
+                         first, last, _best(r)])
+        total = sum(r.time_s for r in runs) / 60
+        lines += [f"{plural(len(runs), 'run')}, {plural(round(total), 'minute')} of training in all.", ""]
+        lines += _table(["frame skip", "job", "seed", "updates", "minutes",
+                         "population mean, first 10 updates", "population mean, last 10 updates",
+                         "best training evaluation"], rows)
+    figures = sorted((REPORT / "figures").glob("figure2-*.png"))
+    if figures:
+        lines += ["", *[f"![{f.stem}](../results/report/figures/{f.name})" for f in figures]]
+    return "\n".join(lines) if lines else "No Figure 2 runs yet."
+
+
 def _gif(stem: str) -> str:
     """The group's GIF beside its curve (same line), if the report has one."""
     gif = REPORT / "figures" / f"{stem}.gif"
-    return f" ![{stem} video](results/report/figures/{gif.name})" if gif.is_file() else ""
+    return f" ![{stem} video](../results/report/figures/{gif.name})" if gif.is_file() else ""
 
 
-def main() -> None:
-    readme = ROOT / "README.md"
-    text = readme.read_text(encoding="utf-8")
-    new, n = re.subn(r"(<!-- results:start -->\n).*?(<!-- results:end -->)",
-                     lambda m: m.group(1) + block() + "\n" + m.group(2), text, flags=re.S)
+def curves_block() -> str:
+    """Every group's curve, with its GIF where `es report --videos` made one."""
+    lines = []
+    if (REPORT / "figures" / "table1-beyond-grid.png").is_file():
+        lines += ["![Table 1, es beyond the paper: learning curves]"
+                  "(../results/report/figures/table1-beyond-grid.png)", ""]
+    stems = dict.fromkeys(curve_stem(r["job"], r["env"]) for stem in
+                          ("table1", "table1_beyond", "table2") for r in _rows(f"{stem}_runs.csv"))
+    lines += [f"![{s}](../results/report/figures/{s}.png)" + _gif(s) for s in stems
+              if (REPORT / "figures" / f"{s}.png").is_file()]
+    return "\n".join(lines) if lines else "No curves yet."
+
+
+RESULTS_BLOCKS: dict[str, Callable[[], str]] = {
+    "levels": levels_block,
+    "table1-seeds": lambda: seeds_block("table1"),
+    "beyond-seeds": lambda: seeds_block("table1_beyond"),
+    "table2-runs": table2_block,
+    "table2-population": population_block,
+    "figure2": figure2_block,
+    "curves": curves_block,
+}
+
+
+# ---- writing ----------------------------------------------------------------------------------
+
+def _replace(text: str, start: str, end: str, content: str, where: Path) -> str:
+    pattern = re.compile(re.escape(start) + r"\n.*?" + re.escape(end), re.S)
+    new, n = pattern.subn(lambda _: f"{start}\n{content}\n{end}", text)
     if n != 1:
-        raise SystemExit("README.md has no <!-- results:start --> … <!-- results:end --> block")
-    readme.write_text(new, encoding="utf-8")
-    print(f"updated {readme}")
+        raise SystemExit(f"{where.name} has {n} {start} … {end} blocks, expected 1")
+    return new
+
+
+def render_readme(text: str) -> str:
+    """README.md's text with its results block as this script writes it now."""
+    return _replace(text, "<!-- results:start -->", "<!-- results:end -->", block(), README)
+
+
+def render_results(text: str) -> str:
+    """docs/results.md's text with every generated block as this script writes it now."""
+    for name, make in RESULTS_BLOCKS.items():
+        text = _replace(text, f"<!-- results:{name}:start -->", f"<!-- results:{name}:end -->",
+                        make(), RESULTS_MD)
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    check = "--check" in (sys.argv[1:] if argv is None else argv)
+    stale = []
+    for path, render in ((README, render_readme), (RESULTS_MD, render_results)):
+        text = path.read_text(encoding="utf-8")
+        new = render(text)
+        if new == text:
+            continue
+        stale.append(path)
+        if not check:
+            path.write_text(new, encoding="utf-8")
+            print(f"updated {path.relative_to(ROOT)}")
+    if check and stale:
+        print("out of date: " + listing(str(p.relative_to(ROOT)) for p in stale)
+              + " (run `python results/update_readme.py`)")
+        return 1
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

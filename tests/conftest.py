@@ -7,8 +7,11 @@ import os
 import sys
 from pathlib import Path
 
+# isort: off
+import escli  # noqa: F401  first: `import escli` pins the portable kernels before numpy loads
 import numpy as np
 import pytest
+# isort: on
 
 from escli.spec import JobSpec, validate
 

@@ -14,7 +14,7 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 
 @pytest.mark.parametrize("name", ["throughput", "scaling", "update", "memory", "atari_forward",
                                   "atari_preprocessing", "atari_throughput", "atari_step_costs",
-                                  "cluster_costs"])
+                                  "cluster_costs", "numerics"])
 def test_benchmark_smoke_run(name):
     r = subprocess.run([sys.executable, str(BENCH / f"{name}.py"), "--smoke"],
                        capture_output=True, text=True, timeout=300)

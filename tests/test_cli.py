@@ -57,7 +57,8 @@ def test_train_evaluate_resume(tmp_path, job):
     assert any(line.startswith(f"next: es evaluate --checkpoint {tmp_path / rel}   ")
                and f"es resume {tmp_path / rel} --timesteps N" in line
                for line in r.stdout.splitlines()), r.stdout
-    assert sorted(p.name for p in run.iterdir()) == ["checkpoints", "job.toml", "progress.csv"]
+    assert sorted(p.name for p in run.iterdir()) == ["checkpoints", "history.jsonl", "job.toml",
+                                                     "progress.csv"]
     assert "sigma = 0.05" in (run / "job.toml").read_text()
     r = es("evaluate", "--checkpoint", run, "--episodes", "3", "--json")
     assert r.returncode == 0, r.stderr

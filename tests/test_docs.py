@@ -1,7 +1,12 @@
-"""docs/spec.md is generated from escli/spec.py by docs/make_spec.py: it must be current, and
-every field it documents must have a description to document."""
+"""The documentation against the code and the runs: docs/spec.md is generated from
+escli/spec.py by docs/make_spec.py (current, every field described); benchmarks/README.md is
+what make_readme.py writes; README.md is a front page whose generated blocks, like those of
+docs/results.md, are what results/update_readme.py writes from the report and the run
+directories now; every relative link resolves; `escli.words` makes the plurals."""
 
+import csv
 import importlib.util
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +15,7 @@ import pytest
 from pydantic import BaseModel
 
 from escli import spec
+from escli.words import listing, plural
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "docs" / "make_spec.py"
@@ -72,3 +78,209 @@ def test_benchmarks_readme_is_what_make_readme_writes():
     finally:
         sys.path.remove(str(bench))
     assert (bench / "README.md").read_text() == module.render()
+
+
+# ---- README.md and docs/results.md -----------------------------------------------------------
+
+README = REPO / "README.md"
+REPORT = REPO / "results" / "report"
+UPDATE = REPO / "results" / "update_readme.py"
+
+
+def _update_readme():
+    loaded = importlib.util.spec_from_file_location("update_readme", UPDATE)
+    module = importlib.util.module_from_spec(loaded)
+    loaded.loader.exec_module(module)
+    return module
+
+
+def _csv(name: str) -> list[dict[str, str]]:
+    with open(REPORT / name, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def test_readme_is_a_front_page_under_200_lines():
+    assert len(README.read_text(encoding="utf-8").splitlines()) < 200
+
+
+def test_the_quick_start_test_command_is_the_one_ci_runs():
+    """.ci/run greps the README for this line and runs it: it must stay, once."""
+    lines = [line for line in README.read_text(encoding="utf-8").splitlines()
+             if re.match(r"^\.venv/bin/pip install .*pytest", line)]
+    assert lines == [".venv/bin/pip install -e '.[test,ray,tensorboard]' -c constraints.txt "
+                     "&& .venv/bin/python -m pytest -q"]
+
+
+def _links(path: Path) -> list[str]:
+    """The targets of the markdown links and images of `path`, outside code."""
+    text = re.sub(r"^```.*?^```", "", path.read_text(encoding="utf-8"), flags=re.S | re.M)
+    text = re.sub(r"`[^`\n]*`", "", text)
+    return re.findall(r"\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)", text)
+
+
+DOCS = [README, *sorted((REPO / "docs").glob("*.md"))]
+
+
+@pytest.mark.parametrize("page", DOCS, ids=lambda p: str(p.relative_to(REPO)))
+def test_every_relative_link_resolves(page):
+    """Every relative link of the page names a file (or folder) of the repository."""
+    broken = []
+    for target in _links(page):
+        if re.match(r"^[a-z][a-z0-9+.-]*:", target) or target.startswith("#"):
+            continue  # a web address or a place on the same page
+        if not (page.parent / target.split("#")[0]).exists():
+            broken.append(target)
+    assert not broken, f"{page.name}: links to nothing: {broken}"
+
+
+def test_the_link_check_sees_links_and_skips_code(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text("[a](a.md) ![b](img/b.png \"title\") [web](https://x.org) [here](#top)\n"
+                    "`[not](code.md)`\n```\n[not](block.md)\n```\n[c](c.md#part)\n")
+    assert _links(page) == ["a.md", "img/b.png", "https://x.org", "#top", "c.md#part"]
+
+
+def test_generated_blocks_are_what_the_generator_writes_now():
+    """README.md's results block and docs/results.md's blocks equal
+    `python results/update_readme.py`'s output for the report and runs as they are."""
+    update = _update_readme()
+    readme = README.read_text(encoding="utf-8")
+    assert readme == update.render_readme(readme), \
+        "README.md's results block is out of date: run `python results/update_readme.py`"
+    results = update.RESULTS_MD.read_text(encoding="utf-8")
+    assert results == update.render_results(results), \
+        "docs/results.md is out of date: run `python results/update_readme.py`"
+    assert update.main(["--check"]) == 0
+
+
+def test_docs_results_has_every_block():
+    text = (REPO / "docs" / "results.md").read_text(encoding="utf-8")
+    for name in _update_readme().RESULTS_BLOCKS:
+        assert text.count(f"<!-- results:{name}:start -->") == 1, name
+
+
+def test_a_changed_report_changes_the_readme_with_no_hand_edit(tmp_path, monkeypatch):
+    """A new run means a new report; the block follows it (here: one Table 1 cell)."""
+    update = _update_readme()
+    report = tmp_path / "report"
+    report.mkdir()
+    for f in REPORT.glob("*.*"):
+        (report / f.name).write_bytes(f.read_bytes())
+    layout = (report / "table1_layout.csv").read_text(encoding="utf-8")
+    row = next(r for r in _csv("table1_layout.csv") if r["environment (job)"].startswith("Swimmer"))
+    old = row["ours 25%"]
+    (report / "table1_layout.csv").write_text(layout.replace(old, "0.01 (0.01–0.01)", 1),
+                                              encoding="utf-8")
+    monkeypatch.setattr(update, "REPORT", report)
+    block = update.block()
+    line = next(x for x in block.splitlines() if x.startswith("| Swimmer |"))
+    assert "| 0.01 (0.01–0.01) |" in line and old not in line
+
+
+def _readme_table(title: str) -> dict[str, list[str]]:
+    """The README's table below the bold `title`: environment or game → its cells."""
+    text = README.read_text(encoding="utf-8")
+    start = text.index(f"**{title}**")
+    lines = text[start:].splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("| "))
+    rows = {}
+    for line in lines[first + 2:]:
+        if not line.startswith("| "):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[f"{cells[0]} {cells[1]}" if title.startswith("Table 2") else cells[0]] = cells
+    return rows
+
+
+def _finished(stem: str) -> dict[str, int]:
+    done: dict[str, int] = {}
+    for r in _csv(f"{stem}_runs.csv"):
+        if int(r["timesteps"].replace(",", "")) >= int(r["budget"].replace(",", "")):
+            env = r["env"].removesuffix("-v5")
+            done[env] = done.get(env, 0) + 1
+    return done
+
+
+@pytest.mark.parametrize("title,stem", [("Table 1.", "table1"),
+                                        ("Table 1, es beyond the paper.", "table1_beyond")])
+def test_readme_table1_cells_are_the_report_csvs(title, stem):
+    """Each README Table 1 cell is the report's (results/report/*_layout.csv, *_runs.csv)."""
+    readme = _readme_table(title)
+    layout = {r["environment (job)"].split(" (")[0]: r for r in _csv(f"{stem}_layout.csv")}
+    if stem == "table1_beyond":  # the README shows the rows that depart from the paper
+        layout = {env: r for env, r in layout.items()
+                  if r["differs from the paper"] != "nothing (Table 1's row)"}
+    assert set(readme) == set(layout)
+    done = _finished(stem)
+    for env, row in layout.items():
+        expected = [env, *[row[f"paper {p}%"] for p in (25, 50, 75, 100)],
+                    *[row[f"ours {p}%"] for p in (25, 50, 75, 100)],
+                    row["seeds reaching TRPO's final score"], f"{done.get(env, 0)} of 6"]
+        assert readme[env][:len(expected)] == expected, env
+
+
+def test_readme_table2_cells_are_the_report_csv():
+    readme = _readme_table("Table 2, Atari.")
+    section = README.read_text(encoding="utf-8").split("**Table 2, Atari.**")[1].splitlines()
+    header = next(line for line in section if line.startswith("| "))
+    columns = [c.strip() for c in header.strip().strip("|").split("|")]
+    report = _csv("table2.csv")
+    assert len(readme) == len(report)
+    for r in report:
+        assert readme[f"{r['game']} {r['job']}"] == [r[c] for c in columns]
+
+
+SPEED = re.compile(r"×|\d\s*x\b|faster|slower|speed|quick|steps?/s|timesteps/s|frames/s|fps\b|"
+                   r"per second|µs|\bms\b|seconds|minutes|hours", re.I)
+
+
+def _opening_paragraph() -> str:
+    text = README.read_text(encoding="utf-8")
+    body = text.split("\n", 1)[1].lstrip("\n")  # below the title
+    return body.split("\n\n", 1)[0]
+
+
+def test_the_opening_paragraph_makes_no_speed_claim():
+    """Speed figures belong on benchmarks/README.md, beside the machine they were measured on."""
+    opening = _opening_paragraph()
+    assert opening.startswith("`es` trains") and not SPEED.findall(opening), SPEED.findall(opening)
+    assert SPEED.search("1.03-1.07× a plain gymnasium loop") and SPEED.search("20 steps/s")
+
+
+# ---- escli.words ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("args,expected", [
+    ((0, "run"), "0 runs"), ((1, "run"), "1 run"), ((2, "run"), "2 runs"),
+    ((1, "entry", "entries"), "1 entry"), ((3, "entry", "entries"), "3 entries"),
+    ((1, "episode"), "1 episode"), ((1_000, "step"), "1,000 steps"), ((-1, "point"), "-1 points"),
+])
+def test_plural(args, expected):
+    assert plural(*args) == expected
+
+
+@pytest.mark.parametrize("items,expected", [
+    ([], ""), (["a"], "a"), (["a", "b"], "a and b"), (["a", "b", "c"], "a, b and c"),
+    ((x for x in (25, 75, 100)), "25, 75 and 100"),
+])
+def test_listing(items, expected):
+    assert listing(items) == expected
+
+
+def test_a_report_of_one_run_says_one_run(tmp_path):
+    """`es report` on a single run: 'from 1 run below', not '1 runs'."""
+    from escli import reporting
+    from escli.runlog import ProgressLog
+    from escli.spec import to_toml, validate
+
+    run = tmp_path / "runs" / "ip" / "seed-0"
+    run.mkdir(parents=True)
+    job = validate({"name": "ip", "seed": 0, "env": {"id": "InvertedPendulum-v5"},
+                    "budget": {"timesteps": 1}}, "synthetic")
+    (run / "job.toml").write_text(to_toml(job))
+    log = ProgressLog(run / "progress.csv")
+    log.create()
+    for i, (t, r) in enumerate([(100_000, 200.0), (200_000, 900.0)], start=1):
+        log.append({"iteration": i, "timesteps": t, "eval_return_mean": r})
+    reporting.build(tmp_path / "runs")
+    index = (tmp_path / "runs" / "report" / "index.md").read_text(encoding="utf-8")
+    assert " from 1 run below " in index and "1 runs" not in index

@@ -223,3 +223,83 @@ def test_reward_shift_changes_the_ranking_and_so_the_step():
     eps = np.sign(noise.get(10, 4))
     np.testing.assert_allclose(plain.theta_d, 0.01 * eps, rtol=1e-3)
     np.testing.assert_allclose(shifted.theta_d, -0.01 * eps, rtol=1e-3)
+
+
+def test_top_directions_step_hand_computed():
+    """ARS's top directions, b = 2 of 4 pairs, SGD without momentum (Δθ = lr·ĝ, l2 0).
+
+    ε (dim 2, table [1, 0, 0, 1, 1, 1, 2, −1]): ε₀ = [1, 0], ε₁ = [0, 1], ε₂ = [1, 1], ε₃ = [2, −1].
+    Returns (R⁺, R⁻): [5, 1], [2, 9], [7, 6], [3, 0]; max per pair 5, 9, 7, 3, so pairs 1 and 2.
+    Centred ranks of their 4 returns 2, 9, 7, 6: 2 → −1/2, 6 → −1/6, 7 → 1/6, 9 → 1/2, so
+    F = [[−1/2, 1/2], [1/6, −1/6]] and the weights F⁺ − F⁻ are −1 and 1/3.
+    ĝ = (−1·[0, 1] + 1/3·[1, 1]) / 4 = [1/3, −2/3] / 4 = [1/12, −1/6].
+    θ = [0.5, −0.5] + 1.2·ĝ = [0.6, −0.7]."""
+    noise = NoiseTable(np.array([1, 0, 0, 1, 1, 1, 2, -1], np.float32))
+    spec = ESSpec(population=4, top_directions=2, optimizer="sgd", momentum=0.0,
+                  learning_rate=1.2, l2_coeff=0.0, noise_table_size=8)
+    state = es.ESState.initial(np.array([0.5, -0.5], np.float32), 3)
+    asked = es.Ask(0, np.array([0, 2, 4, 6]), np.zeros((4, 2), int), np.zeros((4, 2), bool), None)
+    new, info = es.Strategy.of(spec, 0, noise).tell(
+        state, asked, _told([[5.0, 1.0], [2.0, 9.0], [7.0, 6.0], [3.0, 0.0]]))
+    np.testing.assert_allclose(new.theta_d, [0.6, -0.7], rtol=1e-6)
+    np.testing.assert_allclose(info.grad_norm, np.sqrt(1 / 144 + 1 / 36), rtol=1e-6)
+    assert info.dropped_pairs == 0
+
+
+def test_top_directions_pick_by_max_return_ties_to_the_lower_pair_and_skip_non_finite():
+    # max(R⁺, R⁻): 3, (nan: dropped), 3, 3, 2, (inf: dropped, though it would rank first)
+    returns_n2 = np.array([[1.0, 3.0], [np.nan, 9.0], [3.0, 2.0], [-1.0, 3.0], [0.0, 2.0],
+                           [np.inf, 0.0]])
+    keep_n = np.isfinite(returns_n2).all(axis=1)
+    chosen = {b: np.flatnonzero(es.top_directions(returns_n2, keep_n, b)).tolist()
+              for b in (1, 2, 3)}
+    assert chosen == {1: [0], 2: [0, 2], 3: [0, 2, 3]}
+    for b in (0, 4, 5, 6):  # 0 (the paper) or at least the 4 kept pairs: every kept pair
+        assert es.top_directions(returns_n2, keep_n, b) is keep_n
+    assert es.top_directions(returns_n2, keep_n, 2).shape == (6,)
+
+
+def test_top_directions_rank_after_the_shift_and_equal_a_population_of_the_chosen_pairs():
+    """Shifted by 1 per step, the training returns are [4, 0], [−8, −1], [−1, −2], [2, −1]: the
+    best two are pairs 0 and 3 (unshifted they would be 1 and 2). The step is bit for bit the
+    one of an iteration that had only pairs 0 and 3; b >= the kept pairs is the paper's."""
+    noise = NoiseTable.local(seed=0, size=1000)
+    state = es.ESState.initial(np.full(4, 0.1, np.float32), 3)
+
+    def tell(rows, top, population=4):
+        spec = ESSpec(population=population, top_directions=top, reward_shift=1.0,
+                      noise_table_size=1000)
+        idx_n = np.array([10, 200, 400, 600])[rows]
+        asked = es.Ask(0, idx_n, np.zeros((len(rows), 2), int), np.zeros((len(rows), 2), bool),
+                       None)
+        returns_n2 = np.array([[5.0, 1.0], [2.0, 9.0], [7.0, 6.0], [3.0, 0.0]])[rows]
+        lengths_n2 = np.array([[1, 1], [10, 10], [8, 8], [1, 1]])[rows]
+        told = es.Tell(returns_n2, lengths_n2, np.zeros(3), np.zeros(3), 0.0)
+        return es.Strategy.of(spec, 0, noise).tell(state, asked, told)[0].theta_d.tobytes()
+
+    assert tell([0, 1, 2, 3], 2) == tell([0, 3], 0, population=2)
+    assert tell([0, 1, 2, 3], 2) != tell([1, 2], 0, population=2)
+    assert tell([0, 1, 2, 3], 4) == tell([0, 1, 2, 3], 0)
+
+
+def test_top_directions_above_population_is_a_spec_error(tmp_path):
+    from escli.errors import SpecError
+    from escli.spec import load_spec
+    from escli.sweep import parse_grid, settings
+
+    minimal = 'name = "x"\n[env]\nid = "Hopper-v5"\n[budget]\ntimesteps = 1000\n'
+    (tmp_path / "bad.toml").write_text(minimal + "[es]\npopulation = 6\ntop_directions = 7\n")
+    with pytest.raises(SpecError, match=r"bad.toml: es.top_directions: at most population \(6\), "
+                       r"got 7$") as e:
+        load_spec(tmp_path / "bad.toml")
+    assert "\n" not in str(e.value)
+    assert load_spec(tmp_path / "bad.toml", ["es.top_directions=6"]).es.top_directions == 6
+    with pytest.raises(SpecError, match=r"es.top_directions: .*greater than or equal to 0"):
+        load_spec(tmp_path / "bad.toml", ["es.top_directions=-1"])
+    # `es sweep --grid es.top_directions=0,20`, on a job of the default population (40)
+    (tmp_path / "job.toml").write_text(minimal)
+    spec = load_spec(tmp_path / "job.toml")
+    grid = settings(spec, parse_grid(["es.top_directions=0,20"]))
+    assert [s.es.top_directions for _, s in grid] == [0, 20]
+    with pytest.raises(SpecError, match=r"es.top_directions: at most population \(40\), got 41"):
+        settings(spec, parse_grid(["es.top_directions=0,41"]))

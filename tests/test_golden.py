@@ -1,19 +1,20 @@
-"""Golden runs: θ and progress.csv of three tiny jobs, bit for bit, as recorded.
+"""Golden runs: θ and progress.csv of three tiny jobs, bit for bit, as recorded, on every CPU.
 
 Refactors must not change θ: a run started before a refactor has to resume exactly after it.
 `tests/golden.json` holds the SHA-256 of the final θ and of progress.csv without its
 wall-clock columns, for a tiny Hopper (local backend, 2 workers), CartPole (serial) and Pong
 (A3C with VBN, serial) job, and the versions they were recorded with. θ legitimately depends
 on numpy, gymnasium, mujoco and ale-py, so on other versions the test is skipped, saying so.
-It also depends on the CPU: numpy's BLAS picks its float32 kernels by CPU, and the sums come
-out in another order. So there is one recording per CPU seen (its model name), and a run
-must match one of them.
 
-Re-record (only for a change that is meant to change θ, said so in its commit; the other CPUs'
-recordings are dropped, as they hold the old θ):
+The jobs run in portable numerics (escli/numerics.py), so there is one recording, and every
+x86-64 CPU with AVX2 must match it: `recorded_on` names the CPU it was made on, `matched_on`
+the other CPUs that have since reproduced it. Where this process cannot give portable numerics
+(another architecture, a preset OPENBLAS_CORETYPE), the test is skipped, saying why.
+
+Re-record (only for a change that is meant to change θ, said so in its commit):
     python tests/test_golden.py --record
-Add this CPU's recording to the others (same code, a CPU not seen before):
-    python tests/test_golden.py --record --add
+Add this CPU to `matched_on` after the test passed on it:
+    python tests/test_golden.py --matched
 """
 
 from __future__ import annotations
@@ -25,7 +26,9 @@ from pathlib import Path
 
 import pytest
 
-from escli.checkpoint import cpu_model
+import escli  # noqa: F401  before numpy: the portable pins
+from escli import numerics
+from escli.numerics import cpu_model
 
 HERE = Path(__file__).resolve().parent
 GOLDEN = HERE / "golden.json"
@@ -104,12 +107,15 @@ def test_theta_and_progress_are_bit_identical_to_the_recording(name, tmp_path):
     golden = json.loads(GOLDEN.read_text(encoding="utf-8"))
     if golden["versions"] != _versions():
         pytest.skip(f"golden runs recorded with {golden['versions']}, this is {_versions()}")
-    recorded = {rec["cpu"]: rec["runs"][name] for rec in golden["recordings"]}
-    assert fingerprint(JOBS[name], tmp_path) in recorded.values(), (
-        f"θ differs from every recording ({', '.join(recorded)}); this CPU: {cpu_model()}")
+    if numerics.problems():
+        pytest.skip("portable numerics cannot be had here: " + "; ".join(numerics.problems()))
+    assert fingerprint(JOBS[name], tmp_path) == golden["runs"][name], (
+        f"θ differs from the portable recording made on {golden['recorded_on']} "
+        f"(matched on {golden['matched_on'] or 'no other CPU yet'}); this CPU: "
+        f"{numerics.kernels(numerics.host())}")
 
 
-if __name__ == "__main__" and sys.argv[1:2] == ["--record"]:
+def _record() -> None:
     import os
     import tempfile
 
@@ -117,10 +123,16 @@ if __name__ == "__main__" and sys.argv[1:2] == ["--record"]:
         os.environ.setdefault("ESCLI_CACHE_DIR", str(Path(tmp) / "cache"))
         os.chdir(tmp)
         runs = {name: fingerprint(job, Path(tmp) / name) for name, job in JOBS.items()}
-    old = json.loads(GOLDEN.read_text(encoding="utf-8")) if GOLDEN.exists() else {}
-    kept = [r for r in old.get("recordings", []) if r["cpu"] != cpu_model()]
-    if "--add" not in sys.argv or old.get("versions") != _versions():
-        kept = []  # a θ change, or other versions: the other recordings hold another θ
-    golden = {"versions": _versions(), "recordings": [*kept, {"cpu": cpu_model(), "runs": runs}]}
+    golden = {"versions": _versions(), "numerics": "portable", "recorded_on": cpu_model(),
+              "matched_on": [], "runs": runs}
     GOLDEN.write_text(json.dumps(golden, indent=2) + "\n", encoding="utf-8")
     print(GOLDEN.read_text(encoding="utf-8"))
+
+
+if __name__ == "__main__" and sys.argv[1:2] == ["--record"]:
+    _record()
+elif __name__ == "__main__" and sys.argv[1:2] == ["--matched"]:
+    golden = json.loads(GOLDEN.read_text(encoding="utf-8"))
+    if cpu_model() not in [golden["recorded_on"], *golden["matched_on"]]:
+        golden["matched_on"].append(cpu_model())
+    GOLDEN.write_text(json.dumps(golden, indent=2) + "\n", encoding="utf-8")

@@ -117,7 +117,7 @@ def test_a_changed_job_file_is_refused_listing_each_key_unless_accepted(tmp_path
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "es.sigma: 0.02 → 0.05" in r.stderr and "es.l2_coeff: 0.005 → 0.01" in r.stderr
     assert "--accept-changes" in r.stderr and "budget" not in r.stderr.split("shape θ")[1]
-    assert {p: p.read_bytes() for p in before} == before and not (run / "history.jsonl").exists()
+    assert {p: p.read_bytes() for p in before} == before and not runlog.history(run)
     (run / "job.toml").write_text(text)  # keys that cannot change θ change freely
     r = es("resume", run, "--iterations", "3", "--set", "workers.task_timeout=60",
            "--set", "eval.every=1", "--quiet")

@@ -16,6 +16,7 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
+from escli import numerics
 from escli.backends.scheduler import TaskBatch
 from escli.envs import make_rollout_env
 from escli.es import ANTITHETIC, Ask, Tell, feeds_statistics, scale_noise
@@ -224,6 +225,10 @@ class Backend(ABC):
         self._publish(theta_d, mean_o, std_o)
         out: list[EvalResult] = self.scheduler.execute([EvalTask(int(s), max_steps) for s in seeds_m])
         return np.array([r.ret for r in out]), np.array([r.length for r in out], dtype=np.int64)
+
+    def hosts(self) -> list[dict]:
+        """The distinct `numerics.host()` records of the processes that run rollouts."""
+        return [numerics.host()]
 
     def drain_notices(self) -> list[str]:
         """What the user should hear about (a restarted worker), once."""

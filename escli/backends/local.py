@@ -15,11 +15,13 @@ import contextlib
 import multiprocessing as mp
 import os
 import signal
+import sys
 import time
 import traceback
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
+from escli import numerics
 from escli.backends.base import ONE_THREAD, Backend, ParamBlock, RolloutConfig, RolloutWorker
 from escli.backends.scheduler import Answer, Loss, Scheduler
 from escli.errors import WorkerError
@@ -36,7 +38,7 @@ def _worker_main(cfg: RolloutConfig, noise_handle, params_name: str, dims, conn)
     except Exception as e:  # reported once by the master, which then stops
         conn.send(("error", f"{type(e).__name__}: {e}"))
         return
-    conn.send(("ready", os.getpid()))
+    conn.send(("ready", numerics.host()))  # the kernels this worker computes with
     try:
         while (task := conn.recv()) is not None:
             try:
@@ -68,6 +70,27 @@ def _one_blas_thread():
                 os.environ[k] = v
 
 
+@contextlib.contextmanager
+def _main_left_out():
+    """Spawn's preparation is not told where the user's `__main__` is while a worker starts.
+
+    A worker needs nothing of it (its entry point and config are `escli`'s), but spawn would
+    run the main script again in every worker, so a script that trains without an
+    `if __name__ == "__main__":` guard would start training in each of them. With its path and
+    spec hidden, the script runs once, like a Ray worker, which never imports it either."""
+    main = sys.modules.get("__main__")
+    saved = {k: getattr(main, k) for k in ("__file__", "__spec__") if hasattr(main, k)}
+    try:
+        if "__file__" in saved:
+            delattr(main, "__file__")
+        if "__spec__" in saved:
+            main.__spec__ = None
+        yield
+    finally:
+        for key, value in saved.items():
+            setattr(main, key, value)
+
+
 class _Proc:
     """A worker process and its pipe."""
 
@@ -75,7 +98,7 @@ class _Proc:
         self.conn: Connection
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(target=_worker_main, args=(*args, child), daemon=True)
-        with _one_blas_thread():
+        with _one_blas_thread(), _main_left_out():
             self.process.start()
         child.close()
 
@@ -87,6 +110,7 @@ class _Proc:
                               f"{self.process.exitcode})") from None
         if kind != "ready":
             raise WorkerError(f"a rollout worker failed to start: {payload}")
+        self.host = payload
 
 
 class _Pipes:
@@ -173,6 +197,10 @@ class LocalBackend(Backend):
             self.close()
             raise
         self.scheduler = Scheduler(self._pipes, workers, task_timeout, task_retries, batch)
+
+    def hosts(self) -> list[dict]:
+        assert self._pipes is not None
+        return numerics.distinct(getattr(p, "host", None) for p in self._pipes.procs)
 
     def close(self) -> None:
         if self._pipes is not None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import time
 
+from escli import numerics
 from escli.backends.base import ONE_THREAD, Backend, ParamBlock, RolloutConfig, RolloutWorker
 from escli.backends.scheduler import Answer, Loss, Scheduler, TaskBatch
 from escli.errors import UsageError, WorkerError
@@ -47,7 +48,7 @@ def connect(address: str | None, dashboard: bool, cpus: int | None):
     ray = _import_ray()
     if ray.is_initialized():
         return False
-    env = {"env_vars": ONE_THREAD}
+    env = {"env_vars": {**ONE_THREAD, **numerics.worker_env()}}  # set before an actor's Python
     if address:
         ray.init(address=address, runtime_env=env, include_dashboard=dashboard,
                  log_to_driver=False)
@@ -71,6 +72,11 @@ class _Actor:
     def pid(self) -> int:
         return os.getpid()
 
+    def host(self) -> dict:
+        from escli import numerics
+
+        return numerics.host()
+
     def run(self, version: int, params, task: tuple):
         if version != self.version:  # first task of a call: copy θ from the shared object
             self.params.write(*params)
@@ -91,10 +97,11 @@ class _Actors:
         self.actors = [spawn(slot) for slot in range(workers)]
         self.version, self.params_ref = 0, None
         self._pending: dict = {}  # ref -> slot
+        self.hosts: list[dict] = []  # each actor's `numerics.host()`, once started
 
     def start(self) -> None:
         try:
-            self.ray.get([a.pid.remote() for a in self.actors])
+            self.hosts = self.ray.get([a.host.remote() for a in self.actors])
         except self.ray.exceptions.RayError as e:
             raise WorkerError(f"a {self.label} failed to start: {e}") from None
 
@@ -170,6 +177,11 @@ class _NodeAggregator:
     def pid(self) -> int:
         return os.getpid()
 
+    def host(self) -> dict:
+        from escli import numerics
+
+        return numerics.host()
+
     def run(self, version: int, params_box: list, task):
         """A `TaskBatch`'s results in order, or one task's result (as a rollout actor)."""
         if version != self.version:  # the master's object, fetched once by this node
@@ -230,6 +242,9 @@ class RayBackend(Backend):
             raise
         self.scheduler = Scheduler(self._actors, slots, task_timeout, task_retries, batch,
                                    auto_batches=True)
+
+    def hosts(self) -> list[dict]:
+        return numerics.distinct(self._actors.hosts)
 
     @property
     def actors(self) -> list:

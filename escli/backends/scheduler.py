@@ -23,6 +23,7 @@ from collections import deque
 from typing import Any, NamedTuple, Protocol
 
 from escli.errors import WorkerError
+from escli.words import plural
 
 PIPELINE = 2
 MESSAGES_PER_WORKER = 4  # batch = 0 on a cluster: about this many batches per worker per call
@@ -167,4 +168,4 @@ class Scheduler:
         held[slot].clear()
         self.transport.replace(slot, kill)
         since[slot] = time.monotonic()
-        self.notices.append(f"{who} lost ({why}); restarted it and re-ran its {len(lost)} tasks")
+        self.notices.append(f"{who} lost ({why}); restarted it and re-ran its {plural(len(lost), 'task')}")

@@ -16,6 +16,7 @@ from escli.reporting.runs import find_runs, frame_skip_sets, group_runs
 from escli.reporting.text import Table
 from escli.reporting.videos import render_videos, video_runs
 from escli.rundir import atomic_write
+from escli.words import plural
 
 
 @dataclass(frozen=True)
@@ -154,7 +155,7 @@ def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, 
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "# es report", "",
-        f"Made by `{_portable(command)}` on {now} from {n_runs} runs below "
+        f"Made by `{_portable(command)}` on {now} from {plural(n_runs, 'run')} below "
         f"`{_portable(results_dir.as_posix())}`.", "",
         "- [Table 1](table1.md) ([CSV](table1.csv)): MuJoCo, ES timesteps to reach TRPO's score "
         "at 25/50/75/100 % of its progress, against the paper's Table 3, and what each run "

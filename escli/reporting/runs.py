@@ -14,7 +14,7 @@ import numpy as np
 from escli import rundir
 from escli.errors import SpecError
 from escli.reporting import paper
-from escli.runlog import accepted_changes
+from escli.runlog import accepted_changes, made_on
 from escli.spec import from_toml
 
 
@@ -56,12 +56,15 @@ class Run:
     pairs: int = 0  # es.population: antithetic pairs per update
     theta0_eval: float | None = None  # row 0's evaluation: θ₀, before any update
     reward_shift: float = 0.0  # es.reward_shift: 0 is the paper's method (Table 1)
+    top_directions: int = 0  # es.top_directions: 0 is the paper's method (Table 1)
+    made_on: str = "native on unrecorded"  # numerics modes and CPUs (runlog.made_on)
+    retrain: str = "unknown"  # where a retrain from job.toml gives its θ (MadeOn.retrain_anywhere)
 
     @property
     def beyond(self) -> bool:
         """Trained with a departure from the paper's method that the report knows of (a
-        reward shift): the second Table 1's, not Table 1's."""
-        return self.reward_shift != 0.0
+        reward shift, ARS's top directions): the second Table 1's, not Table 1's."""
+        return self.reward_shift != 0.0 or self.top_directions != 0
 
     @property
     def timesteps_k(self) -> np.ndarray:
@@ -91,6 +94,7 @@ def load_run(run_dir: Path) -> Run:
     if rundir.evaluation_file(run_dir).is_file():
         evaluation = json.loads(rundir.evaluation_file(run_dir).read_text(encoding="utf-8"))
     last = rows[-1] if rows else {"timesteps": "0", "time_s": "0"}
+    made = made_on(run_dir)
     return Run(run_dir=run_dir, name=spec.name, env_id=spec.env.id, seed=spec.seed,
                evaluations=Series.of(rows, "eval_return_mean"),
                population=Series.of(rows, "return_mean"), evaluation=evaluation,
@@ -100,7 +104,8 @@ def load_run(run_dir: Path) -> Run:
                pairs=spec.es.population,
                theta0_eval=next((float(r["eval_return_mean"]) for r in rows[:1]
                                  if r["iteration"] == "0" and r.get("eval_return_mean")), None),
-               reward_shift=spec.es.reward_shift)
+               reward_shift=spec.es.reward_shift, top_directions=spec.es.top_directions,
+               made_on=str(made), retrain=made.retrain_anywhere())
 
 
 def find_runs(results_dir: Path, warnings: list[str]) -> list[Run]:

@@ -13,6 +13,7 @@ import numpy as np
 from escli.reporting import paper
 from escli.reporting.runs import Run, machine_cores
 from escli.reporting.tables import LevelResult, Table1Row, Table2Row, median_human_normalised
+from escli.words import plural
 
 
 @dataclass
@@ -43,7 +44,8 @@ BEYOND_NOTE = ("es beyond the paper: the rows trained with a departure from the 
                "reward shift changes only how training rollouts are ranked), so the ratios "
                "compare with Table 1's and the paper's.")
 RUN_COLUMNS = ["job", "env", "seed", "timesteps", "budget", "wall-clock (min)",
-               "final evaluation (es evaluate)", "best training evaluation", "machine"]
+               "final evaluation (es evaluate)", "best training evaluation", "machine",
+               "made on (numerics · CPU)", "a retrain from job.toml gives"]
 T2_COLUMNS = ["game", "job", "seeds", "our score", "θ₀'s score", "eval episodes",
               "our training frames", "of the paper's frames", "episodes per update",
               "ours, human-normalised", "ES (paper), human-normalised", "DQN", "A3C FF 1 day",
@@ -70,7 +72,7 @@ def steps(x: float) -> str:
 
 
 def seeds(n: int) -> str:
-    return f"{n} seed" if n == 1 else f"{n} seeds"
+    return plural(n, "seed")
 
 
 def _ratio(value: float | None) -> str:
@@ -155,9 +157,9 @@ def runs_table(title: str, runs: list[Run], note: str) -> Table:
         cores = machine_cores(r.run_dir)
         out.append([r.name, r.env_id, seed, steps(r.timesteps),
                     steps(r.budget) if r.budget else "—", f"{r.time_s / 60:,.1f}",
-                    "—" if final is None else f"{final:.1f} ({episodes} episodes)",
+                    "—" if final is None else f"{final:.1f} ({plural(int(episodes or 0), 'episode')})",
                     "—" if best is None else f"{best:.1f}",
-                    "—" if cores is None else f"{cores} cores"])
+                    "—" if cores is None else plural(cores, "core"), r.made_on, r.retrain])
     return Table(title, RUN_COLUMNS, out, [note])
 
 
@@ -185,7 +187,7 @@ def table2_scores(rows: list[Table2Row], cores: Sequence[int] = ()) -> Table:
     median = median_human_normalised(rows)
     if median is not None:
         n, ours, theirs = median
-        notes.append(f"Median human-normalised score over the {n} game{'s' * (n != 1)} above: "
+        notes.append(f"Median human-normalised score over the {plural(n, 'game')} above: "
                      f"ours {ours:.2f}, the paper's ES {theirs:.2f} on the same games"
                      + (" (one row per game: of a game's several rows, the one trained on the "
                         "fewest frames)." if len({r.ref.ale_id for r in rows}) < len(rows)
@@ -200,9 +202,16 @@ def table2_scores(rows: list[Table2Row], cores: Sequence[int] = ()) -> Table:
             f"{paper.PAPER_ATARI_FRAMES:,} frames per game, "
             f"{'/'.join(map(str, per_update))} episodes per update against its "
             f"{paper.PAPER_ATARI_EPISODES:,}, and "
-            + (f"{'/'.join(map(str, sorted(set(cores))))} cores" if cores else "this machine's cores")
+            + (_cores(cores) if cores else "this machine's cores")
             + f" against its {paper.PAPER_ATARI_CPUS}.")
     return Table("Table 2: Atari final scores", T2_COLUMNS, out, notes)
+
+
+def _cores(cores: Sequence[int]) -> str:
+    """'2 cores', or '2/4 cores' for runs made on machines of several sizes."""
+    distinct = sorted(set(cores))
+    return (plural(distinct[0], "core") if len(distinct) == 1
+            else f"{'/'.join(map(str, distinct))} cores")
 
 
 def markdown(table: Table) -> str:

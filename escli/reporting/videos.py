@@ -10,6 +10,7 @@ from escli.reporting import paper
 from escli.reporting.figures import curve_stem
 from escli.reporting.runs import Groups, Run
 from escli.spec import from_toml
+from escli.words import plural
 
 VIDEO_STEPS = 300  # `es report --videos`: steps recorded of one episode per group
 
@@ -57,5 +58,6 @@ def render_videos(chosen, out_dir: Path, warnings: list[str]) -> dict[str, tuple
         length = result.lengths[0]
         videos[stem] = (path, f"seed {run.seed}, checkpoints/{best.name} (iteration "
                               f"{result.iteration}): steps 1-{min(length, VIDEO_STEPS)} of an "
-                              f"episode of {length} steps and return {result.returns[0]:.1f}")
+                              f"episode of {plural(length, 'step')} and return "
+                              f"{result.returns[0]:.1f}")
     return videos

@@ -1,0 +1,72 @@
+"""docs/make_humanoid.py, the Humanoid measurement queue: its variants are valid job specs, its
+section ends docs/ablations.md, and a tiny real queue trains, evaluates and is written up."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from escli import rundir
+from escli.spec import load_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture
+def mh(monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "docs"))
+    import make_humanoid
+
+    return make_humanoid
+
+
+def test_every_variant_is_a_valid_spec(mh):
+    for sets in mh.VARIANTS.values():
+        spec = load_spec(ROOT / "jobs" / "humanoid.toml",
+                         [f"{k}={v}" for k, v in {**sets, **mh.KEEP}.items()])
+        assert spec.checkpoint.keep == 1
+    assert load_spec(ROOT / "jobs" / "humanoid.toml", ["policy.hidden=[]"]).policy.hidden == []
+
+
+def test_write_prints_the_section_and_make_ablations_appends_it(mh, monkeypatch):
+    page = (ROOT / "docs" / "ablations.md").read_bytes()
+    out = subprocess.run([sys.executable, "docs/make_humanoid.py", "write"], cwd=ROOT,
+                         capture_output=True, text=True, check=True).stdout
+    assert out == "\n".join(mh.section()) + "\n"
+    assert (ROOT / "docs" / "ablations.md").read_bytes() == page  # printed, not written
+    import make_ablations
+
+    pages = []
+    monkeypatch.setattr(make_ablations, "write_page", lambda *a: pages.append(a))
+    make_ablations.write()
+    assert pages[0][0] == "ablations" and pages[0][2][-len(mh.section()):] == mh.section()
+
+
+@pytest.mark.slow
+def test_a_tiny_queue_trains_evaluates_and_is_written(mh, tmp_path, monkeypatch):
+    small = {"es.population": "4", "eval.every": "2"}
+    queue = {v: {**mh.VARIANTS[v], **small} for v in ("mlp-240", "linear-240")}
+    mh.run_all(tmp_path, 2000, queue)
+    monkeypatch.setattr(mh, "LEVELS", (1, 10**6))  # every evaluation reaches 1, none 10**6
+    for variant in queue:
+        path = mh.run_dir(variant, tmp_path)
+        record = json.loads(rundir.evaluation_file(path).read_text(encoding="utf-8"))
+        with open(rundir.progress_file(path), newline="", encoding="utf-8") as f:
+            progress = list(csv.DictReader(f))
+        assert record["episodes"] == 10 and record["iteration"] == int(progress[-1]["iteration"])
+        first = next(r for r in progress if r["eval_return_mean"])
+        m = mh.measures(path, 2000)
+        assert m["status"] == "finished" and m["evaluate"] == record["return_mean"]
+        assert m[1] == (int(first["timesteps"]), float(first["time_s"]) / 60)
+        assert m[10**6] is None
+        assert mh.measures(path, 10**6)["status"] == f"at {int(progress[-1]['timesteps']):,} timesteps"
+    lines = mh.section(tmp_path, 10**6, {**queue, "mlp-1000": mh.VARIANTS["mlp-1000"]})
+    assert lines[1] == "## Humanoid-v5: choosing the job"
+    assert any("--set 'policy.hidden=[]'" in line for line in lines)
+    assert sum(line.startswith("| mlp-240* |") for line in lines) == 2  # unfinished: marked
+    assert any(line.startswith("| mlp-1000 |") and "not started" in line for line in lines)
