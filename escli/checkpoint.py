@@ -5,6 +5,13 @@ array is refused. Every file carries a SHA-256 over its arrays and metadata, che
 so truncation or tampering is detected instead of silently resuming from garbage. Writes are
 atomic: temporary file, fsync, rename, fsync of the directory; a crash mid-write leaves the
 previous checkpoint untouched.
+
+Format 2 (written since portable numerics; format 1 still loads) stores each parameter-sized
+float32 vector (`*_d`: θ and Adam's two moments) as its four byte planes, deflated: the
+exponent bytes of nearby values repeat, which deflate finds once they stand together, and the
+decoded vector is the same bits. The digest is taken over the decoded arrays. `best.npz` holds
+only what evaluation and video need (θ, the observation statistics, the policy's arrays): no
+moments, since nothing resumes from it.
 """
 
 from __future__ import annotations
@@ -31,7 +38,10 @@ from escli.obstat import ObStat
 from escli.optim import OptState
 from escli.rundir import atomic_write
 
-FORMAT = "escli-checkpoint-1"
+FORMAT = "escli-checkpoint-2"
+FORMATS = ("escli-checkpoint-1", FORMAT)  # what `load` reads
+PLANES = "__planes"  # suffix of a member that holds a float32 vector's byte planes (format 2)
+MOMENTS = ("opt_m_d", "opt_v_d")
 _NAME = re.compile(r"^ckpt-(\d{8})\.npz$")
 BEST = "best.npz"
 
@@ -105,10 +115,11 @@ POLICY_PREFIX = "policy_"
 
 def encode(state: ESState, counters: dict[str, Any], spec_toml: str,
            policy_arrays: dict[str, np.ndarray] | None = None,
-           provenance: dict[str, Any] | None = None) -> bytes:
+           provenance: dict[str, Any] | None = None, moments: bool = True) -> bytes:
     """The checkpoint file's bytes; `provenance`: where and in which numerics mode the state
-    was computed (the mode, the master's and every distinct worker host's kernels)."""
-    arrays = _arrays(state)
+    was computed (the mode, the master's and every distinct worker host's kernels);
+    `moments=False`: without Adam's moments (`best.npz`, which nothing resumes from)."""
+    arrays = {k: v for k, v in _arrays(state).items() if moments or k not in MOMENTS}
     arrays.update({POLICY_PREFIX + k: v for k, v in (policy_arrays or {}).items()})
     meta = {
         "format": FORMAT,
@@ -123,19 +134,36 @@ def encode(state: ESState, counters: dict[str, Any], spec_toml: str,
         **({"provenance": provenance} if provenance else {}),
     }
     meta_bytes = json.dumps({**meta, "sha256": _digest(arrays, meta)}).encode()
-    return _npz({"meta": np.frombuffer(meta_bytes, dtype=np.uint8), **arrays})
+    stored = {k + PLANES if _planar(k, v) else k: byte_planes(v) if _planar(k, v) else v
+              for k, v in arrays.items()}
+    return _npz({"meta": np.frombuffer(meta_bytes, dtype=np.uint8), **stored})
+
+
+def _planar(name: str, a: np.ndarray) -> bool:
+    return name.endswith("_d") and a.dtype == np.float32 and a.ndim == 1
+
+
+def byte_planes(v_d: np.ndarray) -> np.ndarray:
+    """A float32 vector (d) as uint8 (4, d): byte k of every value in row k."""
+    return np.ascontiguousarray(np.ascontiguousarray(v_d, "<f4").view(np.uint8)
+                                .reshape(-1, 4).T)
+
+
+def from_byte_planes(planes_4d: np.ndarray) -> np.ndarray:
+    """`byte_planes`' inverse: the same bits."""
+    return np.ascontiguousarray(planes_4d.T).view("<f4").reshape(-1).astype(np.float32)
 
 
 def _npz(members: dict[str, np.ndarray]) -> bytes:
-    """An .npz (what `np.savez` writes, read by `np.load`) in which every member but the
-    parameter-sized float vectors (`*_d`: noise-like, deflate saves under 10 %) is deflated: a
-    Pong checkpoint's fixed VBN batch goes from 14 MB to under 0.1 MB. A fixed timestamp keeps
-    the bytes a function of the contents."""
+    """An .npz (what `np.savez` writes, read by `np.load`), every member deflated (a Pong
+    checkpoint's fixed VBN batch goes from 14 MB to under 0.1 MB; the byte planes of θ by the
+    repeats of their exponent bytes). A fixed timestamp keeps the bytes a function of the
+    contents."""
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w") as zf:
         for name, a in members.items():
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_STORED if name.endswith("_d") else zipfile.ZIP_DEFLATED
+            info.compress_type = zipfile.ZIP_DEFLATED
             with zf.open(info, "w", force_zip64=True) as f:
                 np.lib.format.write_array(f, np.asanyarray(a), allow_pickle=False)
     return buf.getvalue()
@@ -156,13 +184,19 @@ def load(path: Path) -> Checkpoint:
         digest = meta.pop("sha256")
     except (KeyError, ValueError, AttributeError):
         raise CheckpointError(f"{path}: not an es checkpoint (no metadata)") from None
-    if meta.get("format") != FORMAT:
+    if meta.get("format") not in FORMATS:
         raise CheckpointError(f"{path}: unknown checkpoint format {meta.get('format')!r}")
+    try:
+        arrays = {k.removesuffix(PLANES): from_byte_planes(v) if k.endswith(PLANES) else v
+                  for k, v in arrays.items()}
+    except ValueError:
+        raise CheckpointError(f"{path}: checksum mismatch, the file is corrupt or was altered") from None
     if _digest(arrays, meta) != digest:
         raise CheckpointError(f"{path}: checksum mismatch, the file is corrupt or was altered")
+    moments = [arrays.get(k, np.zeros_like(arrays["theta_d"])) for k in MOMENTS]  # best.npz: none
     state = ESState(
         theta_d=arrays["theta_d"],
-        opt=OptState(arrays["opt_m_d"], arrays["opt_v_d"], meta["opt_t"]),
+        opt=OptState(*moments, meta["opt_t"]),
         obstat=ObStat(arrays["obs_sum_o"], arrays["obs_sumsq_o"], meta["obs_count"]),
         iteration=meta["iteration"],
         episode_cap=meta["episode_cap"],
@@ -194,7 +228,8 @@ class CheckpointStore:
                   provenance: dict[str, Any] | None = None) -> Path:
         self.directory.mkdir(parents=True, exist_ok=True)
         path = self.directory / BEST
-        atomic_write(path, encode(state, counters, spec_toml, policy_arrays, provenance))
+        atomic_write(path, encode(state, counters, spec_toml, policy_arrays, provenance,
+                                  moments=False))
         return path
 
     def periodic(self) -> list[Path]:
