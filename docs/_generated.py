@@ -1,10 +1,12 @@
-"""What docs/make_ablations.py, docs/make_humanoid.py and docs/make_pong_tuning.py share:
-training and evaluating their runs, reading their progress, writing a generated page with its
+"""What docs/make_ablations.py, docs/make_humanoid.py, docs/make_hopper.py and
+docs/make_pong_tuning.py share: training and evaluating their runs, reading their progress and
+figures, the lines and cells their sections have in common, writing a generated page with its
 hand-written reading appended, and their `run|write` command line."""
 
 from __future__ import annotations
 
 import json
+import os
 import shlex
 import sys
 from contextlib import nullcontext
@@ -12,9 +14,11 @@ from pathlib import Path
 
 import escli
 from escli import rundir
+from escli.numerics import cpu_model
 from escli.runlog import ProgressLog, SilentReporter
 
 DOCS = Path(__file__).resolve().parent
+KEEP = {"checkpoint.keep": "1"}  # on every measured run: the final checkpoint is all `es evaluate` needs
 
 
 def rows(run: Path) -> list[dict[str, str]]:
@@ -62,6 +66,64 @@ def final_evaluation(run: Path) -> dict | None:
         return None
     record = json.loads(path.read_text(encoding="utf-8"))
     return record if record["iteration"] == int(progress[-1]["iteration"]) else None
+
+
+def figures(run: Path, budget: int, levels) -> dict:
+    """One run's figures so far, from its progress.csv and evaluation.json (if it scores the
+    newest θ); None where there is nothing yet. Each of `levels` (evaluation returns) maps to
+    the first evaluation at or above it: (timesteps, minutes of training), or None."""
+    progress = rows(run)
+    if not progress:
+        return {"status": "started, no iteration yet" if started(run) else "not started"}
+    last = progress[-1]
+    timesteps, time_s = int(last["timesteps"]), float(last["time_s"])
+    ev = [r for r in progress if r["eval_return_mean"]]
+    returns = [float(r["eval_return_mean"]) for r in ev]
+    lengths = [float(r["episode_len_mean"]) for r in progress[-5:] if r["episode_len_mean"]]
+    evaluation = final_evaluation(run)
+    out = {
+        "status": "finished" if finished(run, budget) else f"at {timesteps:,} timesteps",
+        "last": returns[-1] if ev else None, "best": max(returns, default=None),
+        "evaluate": evaluation and evaluation["return_mean"],
+        "train_len": sum(lengths) / len(lengths) if lengths else None,
+        "eval_len": float(ev[-1]["eval_len_mean"]) if ev else None,
+        "steps_per_s": timesteps / time_s if time_s else None, "wall_min": time_s / 60,
+    }
+    for level in levels:
+        first = next((r for r, ret in zip(ev, returns, strict=True) if ret >= level), None)
+        out[level] = first and (int(first["timesteps"]), float(first["time_s"]) / 60)
+    return out
+
+
+def marked(label: str, figures: dict) -> str:
+    """A run's label in a table: `*` when it is unfinished (figures so far)."""
+    return label if figures["status"] in ("finished", "not started") else f"{label}*"
+
+
+def cell(value: float | None) -> str:
+    return "—" if value is None else f"{value:,.0f}"
+
+
+def reached(first: tuple[int, float] | None) -> str:
+    """A `figures` level's cell: the first evaluation at or above it, or — (never, so far)."""
+    return "—" if not first else f"{first[0] / 1e6:.2f} M, {first[1]:.0f} min"
+
+
+def machine(workers: int) -> str:
+    """The machine a queue runs on, as its section's header names it."""
+    return f"{os.cpu_count()} cores ({cpu_model()}), {workers} rollout workers, one run at a time"
+
+
+def job_summary(spec) -> str:
+    """A job's settings in a line: environment, policy, strategy and evaluation."""
+    p, es = spec.policy, spec.es
+    head = f"{p.bins}-bin" if p.action == "bins" else p.action
+    shift = f", reward shift {es.reward_shift:g}" if es.reward_shift else ""
+    return (f"{spec.env.id}, MLP {'-'.join(map(str, p.hidden)) or 'linear'} {p.activation}, "
+            f"{head} actions, {es.population} pairs, σ {es.sigma:g}, {es.optimizer} "
+            f"{es.learning_rate:g}, L2 {es.l2_coeff:g}{shift}, episode cap {es.episode_cap}, "
+            f"evaluation every {spec.eval.every} iterations, {spec.eval.episodes} episodes, no "
+            "noise")
 
 
 def train_command(job: str, seed: int, timesteps: int, out: Path, sets: dict[str, str],

@@ -4,7 +4,8 @@ alternative, made by `es` itself, written up into docs/ablations.md.
     python docs/make_ablations.py run      # trains every missing run (resumes unfinished ones)
                                            # through `es sweep`'s run loop (escli.sweep.advance)
     python docs/make_ablations.py write    # docs/ablations.md from the recorded runs, with
-                                           # docs/make_humanoid.py's section at its end
+                                           # docs/make_humanoid.py's section, then
+                                           # docs/make_hopper.py's, at its end
 
 The base configuration is the reference code's behaviour (openai/evolution-strategies-starter):
 independent reset seeds for the two members of a pair, the environment's own episode limit,
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 from _generated import advance, evaluate_final, finished, main, rows, train_command, write_page
+from make_hopper import section as hopper_section
 from make_humanoid import section as humanoid_section
 
 from escli import rundir
@@ -208,7 +210,8 @@ def write() -> Path:
                 lines.append(f"| {variant} | {env_id} | {s} | " + " | ".join(cells)
                              + f" | {t50} | {m['wall_s']:,.0f} |")
     return write_page("ablations", lines,
-                      shift_section() + population_section() + humanoid_section())
+                      shift_section() + population_section() + humanoid_section()
+                      + hopper_section())
 
 
 def shift_measures(path: Path, env_id: str) -> dict:

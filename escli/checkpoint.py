@@ -193,10 +193,10 @@ def load(path: Path) -> Checkpoint:
         raise CheckpointError(f"{path}: checksum mismatch, the file is corrupt or was altered") from None
     if _digest(arrays, meta) != digest:
         raise CheckpointError(f"{path}: checksum mismatch, the file is corrupt or was altered")
-    moments = [arrays.get(k, np.zeros_like(arrays["theta_d"])) for k in MOMENTS]  # best.npz: none
+    m_d, v_d = (arrays.get(k, np.zeros_like(arrays["theta_d"])) for k in MOMENTS)  # best: none
     state = ESState(
         theta_d=arrays["theta_d"],
-        opt=OptState(*moments, meta["opt_t"]),
+        opt=OptState(m_d, v_d, meta["opt_t"]),
         obstat=ObStat(arrays["obs_sum_o"], arrays["obs_sumsq_o"], meta["obs_count"]),
         iteration=meta["iteration"],
         episode_cap=meta["episode_cap"],

@@ -296,7 +296,7 @@ def status(
                       "—" if r.steps_per_s is None else f"{r.steps_per_s:,.0f}",
                       f"{duration(r.seconds_since_write)} ago", duration(r.eta_seconds),
                       r.made_on, r.retrain_here)
-    Console(width=max(Console().width, 200)).print(table)
+    Console(width=max(Console().width, 240)).print(table)
 
 
 def _version(value: bool) -> None:

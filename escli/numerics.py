@@ -152,8 +152,11 @@ def _problems(h: dict[str, Any]) -> list[str]:
                else "this CPU cannot run them (no AVX2?)")
         out.append(f"BLAS runs {h['blas_core']} kernels, not {PORTABLE_BLAS}: {why}")
     if h["simd"] != PORTABLE_SIMD:
-        why = ("numpy was imported before escli" if _numpy_first and h["simd"] == "X86_V4"
-               else "NPY_DISABLE_CPU_FEATURES was set before es started" if h["simd"] == "X86_V4"
+        preset = os.environ.get("NPY_DISABLE_CPU_FEATURES")
+        why = (f"NPY_DISABLE_CPU_FEATURES={preset!r} was set before es started"
+               if "NPY_DISABLE_CPU_FEATURES" not in _pinned and preset is not None
+               and preset != PINS["NPY_DISABLE_CPU_FEATURES"]
+               else "numpy was imported before escli" if _numpy_first and h["simd"] == "X86_V4"
                else "this CPU has no AVX2 and FMA")
         out.append(f"numpy's loops run at {h['simd']}, not {PORTABLE_SIMD}: {why}")
     return out

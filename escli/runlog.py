@@ -239,7 +239,10 @@ class MadeOn:
     accepted: bool  # a resume let a numerics difference through (--accept-changes)
 
     def __str__(self) -> str:
-        return f"{'+'.join(self.modes)} on {', '.join(self.cpus)}"
+        """'native on Intel Xeon @ 2.00GHz, AMD EPYC' ("(R)" and "Processor" left out)."""
+        short = [" ".join(c.replace("(R)", "").replace("(TM)", "").replace(" Processor", "")
+                          .split()) for c in self.cpus]
+        return f"{'+'.join(self.modes)} on {', '.join(short)}"
 
     def retrain_anywhere(self) -> str:
         """Where retraining it from job.toml gives its θ, said without reference to this
@@ -267,14 +270,25 @@ class MadeOn:
 
 
 def made_on(run_dir: Path) -> MadeOn:
-    """Each session's numerics mode and CPU (master and worker hosts) from history.jsonl; a
-    run started before the start line was written began natively on an unrecorded CPU."""
+    """Each session's numerics mode and CPU (master and worker hosts) from history.jsonl. A
+    run started before the start line was written began natively on an unrecorded CPU, unless
+    `recorded` lines (written in afterwards, each for iterations `iteration`-`to_iteration`)
+    cover iteration 0; a resume line from before provenance was recorded adds nothing where a
+    recorded line covers the iterations it trained."""
     lines = history(run_dir, starts=True)
+    spans = [(h["iteration"], h.get("to_iteration", h["iteration"])) for h in lines
+             if h.get("event") == "recorded"]
+
+    def covered(i: int) -> bool:
+        return any(a <= i <= b for a, b in spans)
+
     modes: list[str] = []
     cpus: list[str] = []
-    if not lines or lines[0].get("event") != "start":
+    if not covered(0) and (not lines or lines[0].get("event") != "start"):
         modes.append("native")
         cpus.append("unrecorded")
+    lines = [h for h in lines if h.get("provenance") or h.get("event") in ("start", "recorded")
+             or not covered(h.get("iteration", 0) + 1)]  # a resume trains from iteration + 1
     for h in lines:
         made = h.get("provenance") or h.get("recorded")  # `recorded`: written in afterwards
         mode = made["numerics"] if made else "native"

@@ -44,7 +44,10 @@ def test_write_prints_the_section_and_make_ablations_appends_it(mh, monkeypatch)
     pages = []
     monkeypatch.setattr(make_ablations, "write_page", lambda *a: pages.append(a))
     make_ablations.write()
-    assert pages[0][0] == "ablations" and pages[0][2][-len(mh.section()):] == mh.section()
+    import make_hopper
+
+    tail = [*mh.section(), *make_hopper.section()]
+    assert pages[0][0] == "ablations" and pages[0][2][-len(tail):] == tail
 
 
 @pytest.mark.slow

@@ -194,3 +194,10 @@ def test_made_on_reads_each_session_of_a_history(tmp_path):
     assert accepted.retrain(HOST) == "another θ"
     assert accepted.retrain_anywhere() == "not from job.toml alone"
     assert runlog.history(tmp_path / "a") == [runlog.history(tmp_path / "a", starts=True)[1]]
+
+    _history(tmp_path / "r", {"event": "recorded", "iteration": 0, "to_iteration": 9, "recorded": {
+        "numerics": "native", "master": {"cpu": "Intel Xeon"}, "workers": []}, "evidence": "a note"})
+    written_in = runlog.made_on(tmp_path / "r")  # covers iteration 0: no unrecorded session
+    assert str(written_in) == "native on Intel Xeon"
+    assert written_in.retrain_anywhere() == "its θ on Intel Xeon only"
+    assert runlog.history(tmp_path / "r") == []  # resumes only

@@ -1,0 +1,150 @@
+"""The Hopper plateau queue (issue 41): which setting takes the second Table 1's Hopper job past
+TRPO's final score, on tuning seeds, written up after the Humanoid section of docs/ablations.md.
+
+    python docs/make_hopper.py run     # trains (or resumes, exactly) every missing run through
+                                       # `es sweep`'s run loop: seed 100 of every variant in the
+                                       # order of VARIANTS, then seed 101, then 102 (a stopped
+                                       # queue leaves matched sets), each then scored by `es
+                                       # evaluate --episodes 10`
+    python docs/make_hopper.py write   # prints the section; `python docs/make_ablations.py
+                                       # write` puts it into docs/ablations.md
+
+Each run is jobs/beyond/hopper.toml (`es.reward_shift = 1`) with a variant's overrides and
+`checkpoint.keep=1`, seeds 100-102 (tuning seeds, never reported), 12.5 M timesteps, 2 workers,
+in docs/ablation-runs/hopper/<variant>/hopper-beyond/seed-<N>/.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from _generated import (
+    DOCS,
+    KEEP,
+    advance,
+    cell,
+    evaluate_final,
+    figures,
+    job_summary,
+    machine,
+    main,
+    marked,
+    reached,
+    shown,
+    train_command,
+)
+
+from escli import rundir
+from escli.reporting import paper
+from escli.spec import load_spec
+
+JOB, SEEDS, BUDGET, WORKERS = "beyond/hopper", (100, 101, 102), 12_500_000, 2
+BASE = load_spec(DOCS.parent / "jobs" / f"{JOB}.toml")
+OUT = DOCS / "ablation-runs" / "hopper"
+VARIANTS = {  # run directory → its overrides on jobs/beyond/hopper.toml; the order is the queue's
+    "base": {},
+    "continuous": {"policy.action": "continuous"},  # one output per joint, not 10 bins
+    "population-80": {"es.population": "80"},
+    "sigma-0.01": {"es.sigma": "0.01"},
+    "sigma-0.05": {"es.sigma": "0.05"},
+    "top-20": {"es.top_directions": "20"},  # ARS: the update uses the best 20 of the 40 pairs
+}
+# TRPO's score at 25, 50, 75 and 100 % of its training (the paper's Table 3, table3.csv);
+# success is a seed past the 100 % one, TRPO's final score
+LEVELS = {lv.progress_pct: lv.trpo_score for lv in paper.levels_for(BASE.env.id)}
+
+
+def run_dir(variant: str, seed: int, out: Path = OUT) -> Path:
+    return rundir.run_dir_for(BASE.name, seed, out / variant)
+
+
+def run_all(out: Path = OUT, budget: int = BUDGET, variants: dict = VARIANTS,
+            seeds: tuple[int, ...] = SEEDS) -> None:
+    """Bring each run to `budget`, seed by seed and, within a seed, variant by variant, one at a
+    time, and score each finished run's final θ with `es evaluate --episodes 10`
+    (evaluation.json)."""
+    for seed in seeds:
+        for variant, sets in variants.items():
+            evaluate_final(advance(JOB, seed, out / variant, {**sets, **KEEP}, budget, WORKERS),
+                           budget)
+
+
+def measures(path: Path, budget: int) -> dict:
+    """One run's figures so far (`_generated.figures`), at TRPO's scores of LEVELS."""
+    return figures(path, budget, LEVELS.values())
+
+
+def _past(values: list[float | None]) -> int:
+    """How many of the seeds' returns are past TRPO's final score."""
+    return sum(v is not None and v >= LEVELS[100] for v in values)
+
+
+def _header(out: Path, budget: int, seeds: tuple[int, ...]) -> list[str]:
+    final = f"{LEVELS[100]:,.0f}"
+    return [
+        "", f"## {BASE.env.id}: what lifts the plateau", "",
+        "The queue of issue 41: settings that might take the hopping seeds of "
+        f"`jobs/{JOB}.toml` past TRPO's final score, Table 1's 100 % level, which no Hopper "
+        "run had reached when the issue was filed. Generated from the runs that `python "
+        "docs/make_hopper.py run` trains into "
+        f"`{shown(out)}/<variant>/{BASE.name}/seed-<N>/`: seed {seeds[0]} of every variant in "
+        "the order below, then each later seed, so a stopped queue leaves matched sets; each "
+        "run ends with `es evaluate --episodes 10` of its final θ (evaluation.json).", "",
+        f"- Machine: {machine(WORKERS)}.",
+        f"- Budget: {budget:,} timesteps per run (evaluation steps included); tuning seeds "
+        f"{', '.join(map(str, seeds))}, never reported.",
+        f"- Every run: `jobs/{JOB}.toml` ({job_summary(BASE)}) with the variant's overrides "
+        "and `checkpoint.keep=1`. `es.population` counts antithetic pairs, 2 episodes each.",
+        f"- Success is a seed past {final}, TRPO's final Hopper score "
+        "(`escli/reporting/data/table3.csv`), not a higher mean that still stops below it. "
+        "TRPO's scores at each level of its training: "
+        + ", ".join(f"{pct} %: {score:,.0f}" for pct, score in LEVELS.items()) + ".",
+        f"- Returns, the environment's own reward: 'final' the final θ's `es evaluate` (10 "
+        "episodes), 'best' the best training evaluation (progress.csv, "
+        f"{BASE.eval.episodes} episodes); 'past {final}: best' and ': final' count the seeds "
+        "whose best training evaluation, and whose final, reached it. Levels: the first "
+        "training evaluation at or above each score, its timesteps and wall-clock minutes of "
+        "training. `*`: unfinished, figures so far.", "",
+    ]
+
+
+def section(out: Path = OUT, budget: int = BUDGET, variants: dict = VARIANTS,
+            seeds: tuple[int, ...] = SEEDS) -> list[str]:
+    """docs/ablations.md's Hopper part, from the runs below `out` so far (unfinished ones
+    marked, with what they reached; runs not started say so)."""
+    final = f"{LEVELS[100]:,.0f}"
+    lines = [*_header(out, budget, seeds), "```sh"]
+    for seed in seeds:
+        for variant, sets in variants.items():
+            lines += [f"# {variant}, seed {seed}",
+                      train_command(JOB, seed, budget, out / variant, {**sets, **KEEP}, WORKERS)]
+    by_seed = " / ".join(map(str, seeds))
+    lines += ["```", "",
+              f"| variant | overrides | finished | past {final}: best | past {final}: final | "
+              f"final, seeds {by_seed} | best, seeds {by_seed} |", "|---" * 7 + "|"]
+    table = {v: {s: measures(run_dir(v, s, out), budget) for s in seeds} for v in variants}
+    for variant, ms in table.items():
+        sets = ", ".join(f"`{k}={v}`" for k, v in variants[variant].items()) or "—"
+        runs = list(ms.values())
+        done = sum(m["status"] == "finished" for m in runs)
+        mark = "*" if any(marked("", m) for m in runs) else ""  # a seed unfinished, under way
+        lines.append(
+            f"| {variant}{mark} | {sets} | {done} of {len(runs)} | "
+            f"{_past([m.get('best') for m in runs])} of {len(runs)}{mark} | "
+            f"{_past([m.get('evaluate') for m in runs])} of {len(runs)}{mark} | "
+            + " / ".join(marked(cell(m.get("evaluate")), m) for m in runs) + " | "
+            + " / ".join(marked(cell(m.get("best")), m) for m in runs) + " |")
+    lines += ["", "| variant | seed | status | final | best | "
+              + " | ".join(f"≥ {score:,.0f} ({pct} %)" for pct, score in LEVELS.items())
+              + " | wall (min) |", "|---" * (len(LEVELS) + 6) + "|"]
+    for variant, ms in table.items():
+        for seed, m in ms.items():
+            lines.append(f"| {marked(variant, m)} | {seed} | {m['status']} | "
+                         f"{cell(m.get('evaluate'))} | {cell(m.get('best'))} | "
+                         + " | ".join(reached(m.get(score)) for score in LEVELS.values())
+                         + f" | {cell(m.get('wall_min'))} |")
+    return lines
+
+
+if __name__ == "__main__":
+    main("make_hopper.py", run_all, lambda: "\n".join(section()))

@@ -1,0 +1,110 @@
+"""docs/make_hopper.py, the Hopper plateau queue: its variants are valid job specs (a continuous
+Hopper head included), it runs seed by seed, its section follows the Humanoid one at the end of
+docs/ablations.md, and a tiny real queue trains, evaluates and is written up."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import pytest
+
+from escli import rundir
+from escli.policies.heads import make_head
+from escli.reporting import paper
+from escli.spec import load_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+JOB = ROOT / "jobs" / "beyond" / "hopper.toml"
+
+
+@pytest.fixture
+def mh(monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "docs"))
+    import make_hopper
+
+    return make_hopper
+
+
+def test_every_variant_is_a_valid_spec(mh):
+    space = gym.make("Hopper-v5").action_space
+    for sets in mh.VARIANTS.values():
+        spec = load_spec(JOB, [f"{k}={v}" for k, v in {**sets, **mh.KEEP}.items()])
+        assert spec.checkpoint.keep == 1 and spec.es.reward_shift == 1
+        assert spec.budget.timesteps == mh.BUDGET == 12_500_000
+        make_head(space, spec.policy)  # raises on an action head Hopper cannot take
+    head = make_head(space, load_spec(JOB, ["policy.action=continuous"]).policy)
+    assert head.kind == "continuous" and head.out_dim == space.shape[0]
+    assert load_spec(JOB, ["es.top_directions=20"]).es.top_directions == 20
+    assert {lv.progress_pct: lv.trpo_score for lv in paper.levels_for("Hopper-v5")} == mh.LEVELS
+    assert round(mh.LEVELS[100]) == 3403  # TRPO's final Hopper score, from table3.csv
+    assert mh.run_dir("base", 100) == ROOT / "docs/ablation-runs/hopper/base/hopper-beyond/seed-100"
+
+
+def test_the_queue_runs_seed_by_seed(mh, monkeypatch):
+    calls = []
+    monkeypatch.setattr(mh, "advance", lambda *a: calls.append(a) or a)
+    monkeypatch.setattr(mh, "evaluate_final", lambda run, budget: calls.append(("eval", budget)))
+    mh.run_all()
+    trains = [c for c in calls if c[0] != "eval"]
+    assert [(c[1], c[2].name) for c in trains] == [(s, v) for s in mh.SEEDS for v in mh.VARIANTS]
+    assert all(c[0] == "beyond/hopper" and c[4] == mh.BUDGET and c[5] == 2 for c in trains)
+    assert all(c[3] == {**mh.VARIANTS[c[2].name], "checkpoint.keep": "1"} for c in trains)
+    assert calls[1::2] == [("eval", mh.BUDGET)] * len(trains)  # each run scored after it
+
+
+def test_write_prints_the_section_and_make_ablations_appends_it(mh, monkeypatch):
+    page = (ROOT / "docs" / "ablations.md").read_bytes()
+    out = subprocess.run([sys.executable, "docs/make_hopper.py", "write"], cwd=ROOT,
+                         capture_output=True, text=True, check=True).stdout
+    assert out == "\n".join(mh.section()) + "\n"
+    assert (ROOT / "docs" / "ablations.md").read_bytes() == page  # printed, not written
+    import make_ablations
+    import make_humanoid
+
+    pages = []
+    monkeypatch.setattr(make_ablations, "write_page", lambda *a: pages.append(a))
+    make_ablations.write()
+    tail = make_humanoid.section() + mh.section()
+    assert pages[0][0] == "ablations" and pages[0][2][-len(tail):] == tail
+
+
+@pytest.mark.slow
+def test_a_tiny_queue_trains_evaluates_and_is_written(mh, tmp_path, monkeypatch):
+    small = {"es.population": "4", "eval.every": "2"}
+    queue = {v: {**mh.VARIANTS[v], **small} for v in ("base", "continuous")}
+    seeds = (100, 101)
+    mh.run_all(tmp_path, 2000, queue, seeds)
+    monkeypatch.setattr(mh, "LEVELS", {25: 1, 50: 1, 75: 1, 100: 10**6})  # all reach 1, none 10**6
+    for variant in queue:
+        for seed in seeds:
+            path = mh.run_dir(variant, seed, tmp_path)
+            assert load_spec(rundir.job_file(path)).policy.action == (
+                "continuous" if variant == "continuous" else "bins")
+            record = json.loads(rundir.evaluation_file(path).read_text(encoding="utf-8"))
+            with open(rundir.progress_file(path), newline="", encoding="utf-8") as f:
+                progress = list(csv.DictReader(f))
+            assert record["episodes"] == 10 and record["iteration"] == int(progress[-1]["iteration"])
+            first = next(r for r in progress if r["eval_return_mean"])
+            m = mh.measures(path, 2000)
+            assert m["status"] == "finished" and m["evaluate"] == record["return_mean"]
+            assert m[1] == (int(first["timesteps"]), float(first["time_s"]) / 60)
+            assert m[10**6] is None
+    lines = mh.section(tmp_path, 2000, queue, seeds)
+    assert lines[1] == "## Hopper-v5: what lifts the plateau"
+    assert any("--seed 101" in line and "--set policy.action=continuous" in line for line in lines)
+    assert _row(lines, "base", "| 2 of 2 | 0 of 2 | 0 of 2 |")  # summary: finished, past, past
+    monkeypatch.setattr(mh, "LEVELS", {25: 1, 50: 1, 75: 1, 100: 1})  # now every seed is past it
+    lines = mh.section(tmp_path, 10**6, {**queue, "top-20": mh.VARIANTS["top-20"]}, (*seeds, 102))
+    assert _row(lines, "base*", "| 0 of 3 | 2 of 3* | 2 of 3* |")  # unfinished: marked
+    assert sum(line.startswith("| continuous* | ") for line in lines) == 3  # summary, 2 seeds
+    assert _row(lines, "continuous", "| 102 | not started |")
+    assert _row(lines, "top-20", "| 0 of 3 | 0 of 3 | 0 of 3 | — / — / — |")  # not started
+
+
+def _row(lines: list[str], label: str, cells: str) -> bool:
+    return any(line.startswith(f"| {label} | ") and cells in line for line in lines)
