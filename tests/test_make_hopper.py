@@ -4,14 +4,11 @@ docs/ablations.md, and a tiny real queue trains, evaluates and is written up."""
 
 from __future__ import annotations
 
-import csv
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import gymnasium as gym
 import pytest
+from test_make_humanoid import check_scored
 
 from escli import rundir
 from escli.policies.heads import make_head
@@ -57,22 +54,6 @@ def test_the_queue_runs_seed_by_seed(mh, monkeypatch):
     assert calls[1::2] == [("eval", mh.BUDGET)] * len(trains)  # each run scored after it
 
 
-def test_write_prints_the_section_and_make_ablations_appends_it(mh, monkeypatch):
-    page = (ROOT / "docs" / "ablations.md").read_bytes()
-    out = subprocess.run([sys.executable, "docs/make_hopper.py", "write"], cwd=ROOT,
-                         capture_output=True, text=True, check=True).stdout
-    assert out == "\n".join(mh.section()) + "\n"
-    assert (ROOT / "docs" / "ablations.md").read_bytes() == page  # printed, not written
-    import make_ablations
-    import make_humanoid
-
-    pages = []
-    monkeypatch.setattr(make_ablations, "write_page", lambda *a: pages.append(a))
-    make_ablations.write()
-    tail = make_humanoid.section() + mh.section()
-    assert pages[0][0] == "ablations" and pages[0][2][-len(tail):] == tail
-
-
 @pytest.mark.slow
 def test_a_tiny_queue_trains_evaluates_and_is_written(mh, tmp_path, monkeypatch):
     small = {"es.population": "4", "eval.every": "2"}
@@ -85,15 +66,7 @@ def test_a_tiny_queue_trains_evaluates_and_is_written(mh, tmp_path, monkeypatch)
             path = mh.run_dir(variant, seed, tmp_path)
             assert load_spec(rundir.job_file(path)).policy.action == (
                 "continuous" if variant == "continuous" else "bins")
-            record = json.loads(rundir.evaluation_file(path).read_text(encoding="utf-8"))
-            with open(rundir.progress_file(path), newline="", encoding="utf-8") as f:
-                progress = list(csv.DictReader(f))
-            assert record["episodes"] == 10 and record["iteration"] == int(progress[-1]["iteration"])
-            first = next(r for r in progress if r["eval_return_mean"])
-            m = mh.measures(path, 2000)
-            assert m["status"] == "finished" and m["evaluate"] == record["return_mean"]
-            assert m[1] == (int(first["timesteps"]), float(first["time_s"]) / 60)
-            assert m[10**6] is None
+            check_scored(mh.measures, path, 2000)
     lines = mh.section(tmp_path, 2000, queue, seeds)
     assert lines[1] == "## Hopper-v5: what lifts the plateau"
     assert any("--seed 101" in line and "--set policy.action=continuous" in line for line in lines)

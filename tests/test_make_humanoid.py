@@ -33,21 +33,42 @@ def test_every_variant_is_a_valid_spec(mh):
     assert load_spec(ROOT / "jobs" / "humanoid.toml", ["policy.hidden=[]"]).policy.hidden == []
 
 
-def test_write_prints_the_section_and_make_ablations_appends_it(mh, monkeypatch):
-    page = (ROOT / "docs" / "ablations.md").read_bytes()
-    out = subprocess.run([sys.executable, "docs/make_humanoid.py", "write"], cwd=ROOT,
-                         capture_output=True, text=True, check=True).stdout
-    assert out == "\n".join(mh.section()) + "\n"
-    assert (ROOT / "docs" / "ablations.md").read_bytes() == page  # printed, not written
+@pytest.mark.parametrize("script", ["make_humanoid", "make_hopper"])
+def test_write_prints_the_section_and_make_ablations_appends_both(script, monkeypatch):
+    """Each queue's `write` prints its section and leaves docs/ablations.md as it is; the
+    page that make_ablations writes ends with the Humanoid section, then the Hopper one."""
+    monkeypatch.syspath_prepend(str(ROOT / "docs"))
     import make_ablations
+    import make_hopper
+    import make_humanoid
 
+    page = (ROOT / "docs" / "ablations.md").read_bytes()
+    out = subprocess.run([sys.executable, f"docs/{script}.py", "write"], cwd=ROOT,
+                         capture_output=True, text=True, check=True).stdout
+    queue = {"make_humanoid": make_humanoid, "make_hopper": make_hopper}[script]
+    assert out == "\n".join(queue.section()) + "\n"
+    assert (ROOT / "docs" / "ablations.md").read_bytes() == page  # printed, not written
     pages = []
     monkeypatch.setattr(make_ablations, "write_page", lambda *a: pages.append(a))
     make_ablations.write()
-    import make_hopper
-
-    tail = [*mh.section(), *make_hopper.section()]
+    tail = [*make_humanoid.section(), *make_hopper.section()]
     assert pages[0][0] == "ablations" and pages[0][2][-len(tail):] == tail
+
+
+def check_scored(measures, path: Path, budget: int) -> list[dict[str, str]]:
+    """A finished queue run: scored once by `es evaluate` (10 episodes, its last iteration),
+    and `measures` with levels 1 (reached at the first evaluation) and 10**6 (never). Returns
+    its progress rows."""
+    record = json.loads(rundir.evaluation_file(path).read_text(encoding="utf-8"))
+    with open(rundir.progress_file(path), newline="", encoding="utf-8") as f:
+        progress = list(csv.DictReader(f))
+    assert record["episodes"] == 10 and record["iteration"] == int(progress[-1]["iteration"])
+    first = next(r for r in progress if r["eval_return_mean"])
+    m = measures(path, budget)
+    assert m["status"] == "finished" and m["evaluate"] == record["return_mean"]
+    assert m[1] == (int(first["timesteps"]), float(first["time_s"]) / 60)
+    assert m[10**6] is None
+    return progress
 
 
 @pytest.mark.slow
@@ -58,15 +79,7 @@ def test_a_tiny_queue_trains_evaluates_and_is_written(mh, tmp_path, monkeypatch)
     monkeypatch.setattr(mh, "LEVELS", (1, 10**6))  # every evaluation reaches 1, none 10**6
     for variant in queue:
         path = mh.run_dir(variant, tmp_path)
-        record = json.loads(rundir.evaluation_file(path).read_text(encoding="utf-8"))
-        with open(rundir.progress_file(path), newline="", encoding="utf-8") as f:
-            progress = list(csv.DictReader(f))
-        assert record["episodes"] == 10 and record["iteration"] == int(progress[-1]["iteration"])
-        first = next(r for r in progress if r["eval_return_mean"])
-        m = mh.measures(path, 2000)
-        assert m["status"] == "finished" and m["evaluate"] == record["return_mean"]
-        assert m[1] == (int(first["timesteps"]), float(first["time_s"]) / 60)
-        assert m[10**6] is None
+        progress = check_scored(mh.measures, path, 2000)
         assert mh.measures(path, 10**6)["status"] == f"at {int(progress[-1]['timesteps']):,} timesteps"
     lines = mh.section(tmp_path, 10**6, {**queue, "mlp-1000": mh.VARIANTS["mlp-1000"]})
     assert lines[1] == "## Humanoid-v5: choosing the job"
