@@ -38,6 +38,16 @@ JOB, SEED, BUDGET, WORKERS = "humanoid", 100, 5_000_000, 2
 OUT = DOCS / "ablation-runs" / "humanoid"
 VARIANTS = {  # run directory → its overrides on jobs/humanoid.toml; the order is the queue's
     "mlp-240": {"es.population": "240", "es.reward_shift": "5"},
+    # ARS V2 (Mania et al. 2018, Humanoid: 230 directions, all used, step 0.02, noise 0.0075,
+    # states normalised with statistics of every state, the 5-per-step alive bonus removed):
+    # a linear policy, plain SGD, no weight decay, every rollout feeding the statistics, the
+    # environment's own horizon. ARS steps by α/(b·σ_R)·Σ(R⁺−R⁻)δ; with centred ranks in
+    # place of R/σ_R the same step size needs lr ≈ 7α (rank differences have std ≈ 0.41, ARS's
+    # normalised differences ≈ 1.41, and es divides by 2n, ARS by b = n), so 0.14.
+    "linear-ars-230": {"policy.hidden": "[]", "es.population": "230", "es.reward_shift": "5",
+                       "es.sigma": "0.0075", "es.optimizer": "sgd", "es.momentum": "0",
+                       "es.learning_rate": "0.14", "es.l2_coeff": "0",
+                       "es.obs_norm_prob": "1.0", "es.episode_cap": "env"},
     "mlp-1000": {"es.population": "1000", "es.reward_shift": "5"},
     "mlp-240-noise": {"es.population": "240", "es.reward_shift": "5",
                       "policy.action_noise_std": "0.01"},
