@@ -5,7 +5,8 @@
 
 README.md, between `<!-- results:start -->` and `<!-- results:end -->`: Table 1 (the paper's
 ratios beside ours), how many seeds each row has and the time per seed, the grid figure, the
-second Table 1 (es beyond the paper) where the report has one, Table 2's rows with their median
+second Table 1 (es beyond the paper) where the report has one, Humanoid's time to 6,000 against
+the paper's section 4.3 where the report has a Humanoid run, Table 2's rows with their median
 human-normalised score, a few GIFs, and one generated sentence per table on where we stand
 against the paper. All of it is read from the report's CSVs and notes (`results/report/`).
 
@@ -147,7 +148,7 @@ def block() -> str:
     if faithful:
         lines += [_standing_sentence(faithful, "our mean curve"), ""]
     lines.append("![Table 1 learning curves](results/report/figures/table1-grid.png)")
-    return "\n".join([*lines, *beyond(), *atari()])
+    return "\n".join([*lines, *beyond(), *humanoid(), *atari()])
 
 
 def _departed() -> list[dict[str, str]]:
@@ -171,6 +172,21 @@ def beyond() -> list[str]:
         *_table1_rows("table1_beyond", envs), "",
         _standing_sentence(departed, "the shifted mean curve") + " " + _goal_sentence(departed),
     ]
+
+
+HUMANOID_SUMMARY = "Humanoid ("  # humanoid.md's note lines, one sentence per Humanoid job
+
+
+def humanoid() -> list[str]:
+    """Humanoid's time to 6,000 against the paper's: humanoid.md's generated sentence of each
+    Humanoid job (seeds that reached it, the median's core-hours), where the report has one."""
+    path = REPORT / "humanoid.md"
+    if not path.is_file():
+        return []
+    sentences = [line for line in path.read_text(encoding="utf-8").splitlines()
+                 if line.startswith(HUMANOID_SUMMARY)]
+    return ["", " ".join(sentences) + " From [results/report/humanoid.md]"
+            "(results/report/humanoid.md)."] if sentences else []
 
 
 T2 = ["game", "job", "seeds", "our score", "θ₀'s score", "eval episodes", "our training frames",

@@ -31,10 +31,12 @@ class Tables:
     beyond_detail: Table  # the second Table 1, es beyond the paper (no rows: none trained)
     beyond: Table
     beyond_runs: Table
+    humanoid: Table  # time to a score on Humanoid-v5, against the paper's (no rows: none run)
 
     def __iter__(self):
         return iter((self.table1_detail, self.table1, self.table1_runs, self.beyond_detail,
-                     self.beyond, self.beyond_runs, self.table2, self.table2_runs))
+                     self.beyond, self.beyond_runs, self.table2, self.table2_runs,
+                     self.humanoid))
 
 
 @dataclass
@@ -46,7 +48,8 @@ class Report:
 
 def build(results_dir: Path, out_dir: Path | None = None, command: str = "es report",
           videos: bool = False, complete: bool = False) -> Report:
-    """Find runs, compute both tables, write markdown, CSV, figures and index.md; with
+    """Find runs, compute the tables (Humanoid's time to a score only where a run is on
+    Humanoid-v5), write markdown, CSV, figures and index.md; with
     `videos`, also a GIF of each Table 1 / Table 2 group's best checkpoint (render_videos);
     with `complete`, only the runs that have used their whole timestep budget. An `OSError`
     while writing is one line (`DiskError`); every file is replaced atomically, so each one is
@@ -78,6 +81,7 @@ def _build(results_dir: Path, out_dir: Path, command: str, videos: bool,
     all_t1 = tables.table1(curves)
     t1, beyond = tables.faithful_table1(all_t1), tables.beyond_table1(all_t1)
     t1_runs = tables.runs_of(groups, paper.levels_for)
+    humanoid = tables.humanoid(groups)
     named = Tables(
         table1_detail=text.table1_detail(t1),
         table1=text.table1_layout(t1),
@@ -91,6 +95,7 @@ def _build(results_dir: Path, out_dir: Path, command: str, videos: bool,
         table2_runs=text.runs_table("Table 2 runs: cost and results of each run",
                                     tables.runs_of(groups, paper.atari_for),
                                     text.RUNS_NOTE + " Atari timesteps are agent steps."),
+        humanoid=text.humanoid_table(humanoid),
     )
     out_dir.mkdir(parents=True, exist_ok=True)
     files = []
@@ -108,6 +113,9 @@ def _build(results_dir: Path, out_dir: Path, command: str, videos: bool,
                   _write(out_dir / "table1_beyond_layout.csv", text.csv_text(named.beyond)),
                   _write(out_dir / "table1_beyond_runs.csv", text.csv_text(named.beyond_runs))]
     files.append(_write(out_dir / "table2_runs.csv", text.csv_text(named.table2_runs)))
+    if humanoid:
+        files += [_write(out_dir / "humanoid.md", text.markdown(named.humanoid)),
+                  _write(out_dir / "humanoid.csv", text.csv_text(named.humanoid))]
     figures = plot_grid(tables.curves_of_rows(t1), out_dir)
     if beyond:
         figures += plot_grid(tables.curves_of_rows(beyond), out_dir, "table1-beyond-grid",
@@ -117,7 +125,7 @@ def _build(results_dir: Path, out_dir: Path, command: str, videos: bool,
     clips = render_videos(video_runs(groups, warnings), out_dir, warnings) if videos else {}
     files += figures + skip_figures + [gif for gif, _ in clips.values()]
     files.append(_index(out_dir, results_dir, figures, command, len(runs),
-                        clips, skip_figures, bool(beyond)))
+                        clips, skip_figures, bool(beyond), bool(humanoid)))
     return Report(named, files, warnings)
 
 
@@ -151,7 +159,8 @@ def _video_cell(video: tuple[Path, str] | None) -> str:
 
 def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, n_runs: int,
            videos: dict[str, tuple[Path, str]] | None = None,
-           skip_figures: list[Path] | None = None, beyond: bool = False) -> Path:
+           skip_figures: list[Path] | None = None, beyond: bool = False,
+           humanoid: bool = False) -> Path:
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "# es report", "",
@@ -165,7 +174,11 @@ def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, 
            "other environment repeating Table 1's row."] if beyond else []),
         "- [Table 2](table2.md) ([CSV](table2.csv)): Atari final scores against the paper's "
         "Table 2 (from each run's `evaluation.json`, written by `es evaluate`), and what each "
-        "run cost ([runs CSV](table2_runs.csv)).", "",
+        "run cost ([runs CSV](table2_runs.csv)).",
+        *(["- [Humanoid](humanoid.md) ([CSV](humanoid.csv)): the wall-clock hours, core-hours "
+           "and timesteps of each run to its first evaluation at 1,000, 3,000, 5,000 and 6,000 "
+           "(the paper's 'solved'), the median over seeds, and the paper's 10 minutes on 1,440 "
+           "cores and about 11 hours on 18."] if humanoid else []), "",
         "## Learning curves", "",
     ]
     videos = videos or {}

@@ -1,4 +1,5 @@
-"""The paper's reference data, shipped in the package: Table 3 (behind Table 1) and Table 2.
+"""The paper's reference data, shipped in the package: Table 3 (behind Table 1), Table 2, and
+the Humanoid times of its section 4.3.
 
 The CSVs are the cleaned copies of the paper's tables (see their `notes` column); they are
 read, never edited, here.
@@ -18,6 +19,36 @@ PAPER_TIMESTEPS_NOTE = ("The paper used OpenAI Gym v1 MuJoCo environments; this 
 PAPER_ATARI_FRAMES = 1_000_000_000  # ES FF 1 hour: 1 billion training frames on 720 CPUs
 PAPER_ATARI_CPUS = 720
 PAPER_ATARI_EPISODES = 5_000  # episodes per update of the paper's Atari runs
+
+# The paper's Humanoid scaling experiment, from its text (there is no table of it). Abstract:
+# "This allows us to solve 3D humanoid walking in 10 minutes". Section 4.3, Parallelization:
+# "Solving 3D Humanoid with ES on one 18-core machine takes about 11 hours, which is on par
+# with RL. However, when distributed across 80 machines and 1,440 CPU cores, ES can solve 3D
+# Humanoid in just 10 minutes". Figure 1: "Time to reach a score of 6000 on 3D Humanoid with
+# different number of CPU cores. Experiments are repeated 7 times and median time is reported."
+HUMANOID_ID = "Humanoid-v5"  # gymnasium's; the paper used OpenAI Gym's Humanoid-v1
+HUMANOID_SOLVED = 6_000.0  # "solve": Figure 1's score of 6000
+HUMANOID_REPEATS = 7  # Figure 1's times are medians over 7 repeats
+
+
+@dataclass(frozen=True)
+class HumanoidTime:
+    """One of the paper's times to a score of 6,000 on Humanoid (section 4.3)."""
+
+    machines: int
+    cores: int
+    hours: float
+    quoted: str  # the paper's own words for the time
+
+    @property
+    def core_hours(self) -> float:
+        return self.cores * self.hours
+
+
+PAPER_HUMANOID = (
+    HumanoidTime(machines=80, cores=1_440, hours=10 / 60, quoted="10 minutes"),  # 240 core-hours
+    HumanoidTime(machines=1, cores=18, hours=11.0, quoted="about 11 hours"),  # 198 core-hours
+)
 
 
 @dataclass(frozen=True)

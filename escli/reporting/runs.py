@@ -20,19 +20,22 @@ from escli.spec import from_toml
 
 @dataclass(frozen=True)
 class Series:
-    """One progress.csv column over the rows that have it: k values, their timesteps and
-    iterations."""
+    """One progress.csv column over the rows that have it: k values, their timesteps,
+    iterations and wall-clock seconds (time_s, summed across resumes; NaN where a row has
+    none)."""
 
     timesteps_k: np.ndarray
     iterations_k: np.ndarray
     values_k: np.ndarray
+    time_s_k: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @classmethod
     def of(cls, rows: list[dict[str, str]], column: str) -> Series:
         rows = [r for r in rows if r.get(column)]
         return cls(np.array([float(r["timesteps"]) for r in rows]),
                    np.array([int(r["iteration"]) for r in rows]),
-                   np.array([float(r[column]) for r in rows]))
+                   np.array([float(r[column]) for r in rows]),
+                   np.array([float(r.get("time_s") or "nan") for r in rows]))
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,11 @@ curve) gives the spread beside the mean's ratio and the count of seeds that reac
 Two Table 1s: the faithful one, of the groups trained with the paper's method, and "es beyond
 the paper", of the groups trained with a measured departure from it (today: es.reward_shift),
 each environment without one repeating its faithful row (`beyond_table1`).
+
+Humanoid's time to a score (`humanoid`), against the paper's section 4.3: per run, the first
+training evaluation at or above each of `HUMANOID_LEVELS` (the point `first_crossing` starts
+from, not interpolated: the row's timesteps and wall-clock are measured ones), with its hours
+and core-hours; per job, the medians over seeds where every seed reaches a level.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from escli.reporting import paper
-from escli.reporting.runs import Groups, Run
+from escli.reporting.runs import Groups, Run, machine_cores
 
 
 @dataclass(frozen=True)
@@ -42,12 +47,17 @@ def mean_curve(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
     return grid, mean
 
 
+def first_at_or_above(r_g: np.ndarray, score: float) -> int | None:
+    """The index of the curve's first point at or above `score`, or None."""
+    above = np.nonzero(r_g >= score)[0]
+    return int(above[0]) if above.size else None
+
+
 def first_crossing(t_g: np.ndarray, r_g: np.ndarray, score: float) -> float | None:
     """The first timestep at which the piecewise-linear curve reaches `score`, or None."""
-    above = np.nonzero(r_g >= score)[0]
-    if above.size == 0:
+    i = first_at_or_above(r_g, score)
+    if i is None:
         return None
-    i = int(above[0])
     if i == 0:
         return float(t_g[0])
     t0, t1, r0, r1 = t_g[i - 1], t_g[i], r_g[i - 1], r_g[i]
@@ -237,3 +247,86 @@ def runs_of(groups: Groups, in_table) -> list[Run]:
     `paper.atari_for`: Table 2's), by group, then seed."""
     return [r for (_, env_id), runs in groups.items() if in_table(env_id)
             for r in sorted(runs, key=lambda r: r.seed)]
+
+
+HUMANOID_LEVELS = (1_000.0, 3_000.0, 5_000.0, paper.HUMANOID_SOLVED)  # issue 40's levels
+
+
+@dataclass(frozen=True)
+class Reached:
+    """A run's first training evaluation at or above a level: that progress.csv row's
+    timesteps and wall-clock, and the cores of the machine the run was made on."""
+
+    timesteps: float
+    hours: float  # time_s of the row / 3600 (summed across resumes)
+    cores: int | None  # machine_cores: the newest checkpoint's
+
+    @property
+    def core_hours(self) -> float | None:
+        return None if self.cores is None else self.hours * self.cores
+
+
+@dataclass(frozen=True)
+class HumanoidRun:
+    run: Run
+    cores: int | None
+    reached: tuple[Reached | None, ...]  # one per HUMANOID_LEVELS; None: not reached
+
+
+@dataclass(frozen=True)
+class Median:
+    """The medians over a job's seeds of a level's timesteps, hours and core-hours (None:
+    some seed's cores are unknown)."""
+
+    timesteps: float
+    hours: float
+    core_hours: float | None
+
+
+@dataclass(frozen=True)
+class HumanoidJob:
+    """One Humanoid job (name) and its seeds, in seed order."""
+
+    name: str
+    runs: list[HumanoidRun]
+
+    def reached(self, level: int) -> int:
+        """How many seeds reach HUMANOID_LEVELS[level]."""
+        return sum(r.reached[level] is not None for r in self.runs)
+
+    def median(self, level: int) -> Median | None:
+        """The medians over seeds at HUMANOID_LEVELS[level], only if every seed reaches it."""
+        hits = [r.reached[level] for r in self.runs]
+        if not hits or any(h is None for h in hits):
+            return None
+        done = [h for h in hits if h is not None]
+        core_hours = [h.core_hours for h in done]
+        return Median(float(np.median([h.timesteps for h in done])),
+                      float(np.median([h.hours for h in done])),
+                      None if any(c is None for c in core_hours)
+                      else float(np.median([c for c in core_hours if c is not None])))
+
+
+def reached(run: Run, cores: int | None, score: float) -> Reached | None:
+    """`run`'s first training evaluation (progress.csv eval_return_mean) at or above `score`."""
+    ev = run.evaluations
+    i = first_at_or_above(ev.values_k, score)
+    if i is None:
+        return None
+    return Reached(float(ev.timesteps_k[i]), float(ev.time_s_k[i]) / 3600, cores)
+
+
+def humanoid(groups: Groups) -> list[HumanoidJob]:
+    """The Humanoid time-to-score table's jobs: every group on `paper.HUMANOID_ID`, whatever
+    its name, by name."""
+    jobs = []
+    for (name, env_id), runs in groups.items():
+        if env_id != paper.HUMANOID_ID:
+            continue
+        rows = []
+        for r in sorted(runs, key=lambda r: r.seed):
+            cores = machine_cores(r.run_dir)
+            rows.append(HumanoidRun(r, cores, tuple(reached(r, cores, lv)
+                                                    for lv in HUMANOID_LEVELS)))
+        jobs.append(HumanoidJob(name, rows))
+    return jobs

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from escli.reporting import paper
+from escli.reporting import paper, tables
 from escli.reporting.runs import Run, machine_cores
 from escli.reporting.tables import LevelResult, Table1Row, Table2Row, median_human_normalised
 from escli.words import plural
@@ -212,6 +212,107 @@ def _cores(cores: Sequence[int]) -> str:
     distinct = sorted(set(cores))
     return (plural(distinct[0], "core") if len(distinct) == 1
             else f"{'/'.join(map(str, distinct))} cores")
+
+
+HUMANOID_TITLE = "Humanoid: time to a score"
+HUMANOID_COLUMNS = ["job", "seed", "cores", "timesteps", "wall-clock (h)",
+                    *[f"{level:,.0f}: {what}" for level in tables.HUMANOID_LEVELS
+                      for what in ("timesteps", "hours", "core-hours")],
+                    "best training evaluation", "final evaluation (es evaluate)"]
+HUMANOID_NOTE = ("Each level's cells: the run's first training evaluation at or above it "
+                 "(progress.csv eval_return_mean, as Table 1 reads it; every eval.every updates, "
+                 "so a level shows at the evaluation that first finds it): its timesteps, the "
+                 "run's wall-clock hours at that row (time_s, summed across resumes) and its "
+                 "core-hours (hours × the cores of the machine the run was made on, from its "
+                 "newest checkpoint). 'not reached': no evaluation at or above it. 'median over "
+                 "seeds': the median of each over the job's seeds, where every seed reached the "
+                 "level; else how many did, k of n.")
+HUMANOID_PAPER_NOTE = ("The paper's rows, from its section 4.3 (whose Figure 1 plots the 'Time "
+                       "to reach a score of 6000 on 3D Humanoid', the median of 7 repeats, "
+                       "against the number of cores): 'Solving 3D Humanoid "
+                       "with ES on one 18-core machine takes about 11 hours' (about 198 "
+                       "core-hours) and 'when distributed across 80 machines and 1,440 CPU "
+                       "cores, ES can solve 3D Humanoid in just 10 minutes' (240 core-hours). "
+                       "It gives no timesteps for them.")
+
+
+def _hours(h: float) -> str:
+    return f"{h:,.2f}"
+
+
+def _reached_cells(hit: tables.Reached | None) -> list[str]:
+    if hit is None:
+        return ["not reached", "—", "—"]
+    return [steps(hit.timesteps), _hours(hit.hours),
+            "—" if hit.core_hours is None else _hours(hit.core_hours)]
+
+
+def _humanoid_rows(job: tables.HumanoidJob) -> list[list[str]]:
+    """The job's seeds, then its row of medians over seeds."""
+    out = []
+    for hr in job.runs:
+        r = hr.run
+        final = r.evaluation["return_mean"] if r.evaluation else None
+        episodes = int(r.evaluation["episodes"]) if r.evaluation else 0
+        best = r.evaluations.values_k
+        out.append([job.name, str(r.seed), "—" if hr.cores is None else str(hr.cores),
+                    steps(r.timesteps), _hours(r.time_s / 3600),
+                    *[c for hit in hr.reached for c in _reached_cells(hit)],
+                    f"{best.max():.1f}" if best.size else "—",
+                    "—" if final is None else f"{final:.1f} ({plural(episodes, 'episode')})"])
+    medians = []
+    for i in range(len(tables.HUMANOID_LEVELS)):
+        m = job.median(i)
+        medians += ([f"{job.reached(i)} of {seeds(len(job.runs))}", "—", "—"] if m is None else
+                    [steps(m.timesteps), _hours(m.hours),
+                     "—" if m.core_hours is None else _hours(m.core_hours)])
+    cores = sorted({hr.cores for hr in job.runs if hr.cores is not None})
+    out.append([job.name, "median over seeds", "/".join(map(str, cores)) or "—", "—", "—",
+                *medians, "—", "—"])
+    return out
+
+
+def _paper_humanoid_rows() -> list[list[str]]:
+    before = ["—", "—", "—"] * (len(tables.HUMANOID_LEVELS) - 1)  # the paper gives only 6,000's
+    return [["the paper (section 4.3)", "—",
+             f"{t.cores:,} ({plural(t.machines, 'machine')})", "—", "—", *before, "—",
+             f"{_hours(t.hours)} ({t.quoted})", f"{t.core_hours:,.0f}", "—", "—"]
+            for t in paper.PAPER_HUMANOID]
+
+
+def humanoid_summary(job: tables.HumanoidJob) -> str:
+    """One sentence: how many seeds reached 6,000 and the median's cost against the paper's."""
+    n, k, m = len(job.runs), job.reached(-1), job.median(-1)
+    fast, one = paper.PAPER_HUMANOID
+    theirs = (f"the paper's {one.core_hours:,.0f} on {plural(one.cores, 'core')} ({one.quoted}) "
+              f"and {fast.core_hours:,.0f} on {fast.cores:,} ({fast.quoted})")
+    head = f"Humanoid ({job.name}): {k} of {seeds(n)} reached {paper.HUMANOID_SOLVED:,.0f}"
+    if m is not None:
+        cores = _cores([hr.cores for hr in job.runs if hr.cores is not None])
+        if m.core_hours is None:
+            return (f"{head}; the median took {_hours(m.hours)} hours (on cores not recorded), "
+                    f"against the paper's {one.quoted} on {plural(one.cores, 'core')} and "
+                    f"{fast.quoted} on {fast.cores:,}.")
+        return (f"{head}; the median took {_hours(m.core_hours)} core-hours "
+                f"({_hours(m.hours)} hours on {cores}), against {theirs}.")
+    best = [float(hr.run.evaluations.values_k.max()) for hr in job.runs
+            if hr.run.evaluations.values_k.size]
+    return (head + (", so no median yet (it needs every seed)" if k else
+                    f"; the best training evaluation is {max(best):,.1f}" if best else "")
+            + f"; the paper took {one.core_hours:,.0f} core-hours on "
+            f"{plural(one.cores, 'core')} ({one.quoted}) and {fast.core_hours:,.0f} on "
+            f"{fast.cores:,} ({fast.quoted}).")
+
+
+def humanoid_table(jobs: list[tables.HumanoidJob]) -> Table:
+    """Humanoid's time to each level per run, the median over seeds per job, and the paper's
+    times to 6,000 (no rows without a Humanoid run)."""
+    rows = [row for job in jobs for row in _humanoid_rows(job)]
+    if rows:
+        rows += _paper_humanoid_rows()
+    return Table(HUMANOID_TITLE, HUMANOID_COLUMNS, rows,
+                 [HUMANOID_NOTE, HUMANOID_PAPER_NOTE, paper.PAPER_TIMESTEPS_NOTE,
+                  *[humanoid_summary(job) for job in jobs]])
 
 
 def markdown(table: Table) -> str:
