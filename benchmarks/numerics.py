@@ -7,7 +7,8 @@ Three measurements, each in a fresh interpreter per mode (the mode is fixed when
 - `forward`: the Atari A3C network with VBN, forward passes/s in one process (the largest
   matrix products of any job; one BLAS thread in both modes, as in a worker);
 - `gradient`: the update's weighted sum of noise slices (`es.estimate_gradient`) for the DQN
-  network's parameters, 20 pairs.
+  network's parameters, 20 pairs, in the master: native with OpenBLAS's own thread count,
+  portable with its one thread.
 Each child prints its rate and the kernels it ran (`numerics.host()`); the ratio is portable
 over native for each measurement, the medians over `--rounds`. Where this CPU's own kernels
 are Haswell's and X86_V3, both modes run the same code and the ratio is 1 up to noise.
@@ -24,6 +25,8 @@ import statistics
 import subprocess
 import sys
 from pathlib import Path
+
+from escli import numerics  # pins this process, which measures nothing; each child chooses
 
 HERE = Path(__file__).resolve().parent
 KINDS = ("train", "forward", "gradient")
@@ -69,9 +72,10 @@ def child(kind: str, iterations: int, smoke: bool) -> None:
 def measure(kind: str, mode: str, iterations: int, smoke: bool) -> dict:
     env = {**os.environ, "ES_NUMERICS": mode}
     if mode == "native":  # the pins this process may hold are not the child's
-        for key in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES"):
+        for key in numerics.PINS:
             env.pop(key, None)
-    env["OPENBLAS_NUM_THREADS"] = "1"  # as in a worker, in both modes
+    if kind == "forward":
+        env["OPENBLAS_NUM_THREADS"] = "1"  # as in a worker, in both modes
     args = [sys.executable, __file__, "--child", kind, "--iterations", str(iterations)]
     out = subprocess.run([*args, *(["--smoke"] if smoke else [])], env=env, check=True,
                          capture_output=True, text=True).stdout
