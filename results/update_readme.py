@@ -71,12 +71,44 @@ T1_HEAD = ["| environment | paper 25 % | 50 % | 75 % | 100 % | ours 25 % | 50 % 
            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
 
 
+MADE_ON = "made on (numerics · CPU)"  # a *_runs.csv column: runlog.MadeOn's words
+CROSSED = "†"  # beside a Table 1 row with a seed trained in more than one mode or on more CPUs
+
+
+def crossed(made: str) -> bool:
+    """Whether a run's 'made on' ('native+portable on Intel Xeon, AMD EPYC') names more than one
+    numerics mode or more than one recorded CPU ('unrecorded' is no CPU of its own)."""
+    modes, _, cpus = made.partition(" on ")
+    return "+" in modes or len([c for c in cpus.split(", ") if c != "unrecorded"]) > 1
+
+
+def _crossed_runs(stem: str, envs: list[str]) -> list[dict[str, str]]:
+    return [r for r in _rows(f"{stem}_runs.csv")
+            if r["env"].removesuffix("-v5") in envs and crossed(r[MADE_ON])]
+
+
+def made_on_sentence(stem: str, envs: list[str]) -> str:
+    """Which seeds of a Table 1's rows crossed CPUs or numerics modes (each run's
+    history.jsonl, through the report's runs CSV), marked † beside their rows."""
+    runs = _crossed_runs(stem, envs)
+    if not runs:
+        return ("Every seed was trained start to end in one numerics mode, on one CPU where "
+                "its history records the CPU.")
+    seeds = listing(f"{r['env'].removesuffix('-v5')} seed {r['seed']} ({r[MADE_ON]})"
+                    for r in runs)
+    return (f"{CROSSED} A seed trained in more than one numerics mode or on more than one CPU: "
+            f"{seeds}; retraining it from its job.toml gives its θ on no single CPU. Every "
+            "other seed was trained in one mode, on one CPU where its history records the CPU.")
+
+
 def _table1_rows(stem: str, envs: list[str]) -> list[str]:
-    """The README's rows of one Table 1 (`stem`: table1 or table1_beyond), one per env."""
+    """The README's rows of one Table 1 (`stem`: table1 or table1_beyond), one per env, a row
+    with a seed that crossed CPUs or modes marked †."""
     layout = {_env(r["environment (job)"]): r for r in _rows(f"{stem}_layout.csv")}
     runs = defaultdict(list)
     for r in _rows(f"{stem}_runs.csv"):
         runs[r["env"].removesuffix("-v5")].append(r)
+    marked = {r["env"].removesuffix("-v5") for r in _crossed_runs(stem, envs)}
     lines = list(T1_HEAD)
     for env in envs:
         row, done = layout.get(env), runs.get(env, [])
@@ -88,7 +120,8 @@ def _table1_rows(stem: str, envs: list[str]) -> list[str]:
             continue
         cells = [row[f"paper {p}%"] for p in PCTS]
         ours = [row[f"ours {p}%"] for p in PCTS]
-        lines.append(f"| {env} | " + " | ".join(cells) + " | " + " | ".join(ours)
+        mark = f" {CROSSED}" if env in marked else ""
+        lines.append(f"| {env}{mark} | " + " | ".join(cells) + " | " + " | ".join(ours)
                      + f" | {row[REACHING]} | {len(finished)} of {SEEDS} | {minutes} |")
     return lines
 
@@ -148,7 +181,8 @@ def block() -> str:
         "",
     ]
     if faithful:
-        lines += [_standing_sentence(faithful, "our mean curve"), ""]
+        lines += [_standing_sentence(faithful, "our mean curve") + " "
+                  + made_on_sentence("table1", ORDER), ""]
     lines.append("![Table 1 learning curves](results/report/figures/table1-grid.png)")
     return "\n".join([*lines, *beyond(), *humanoid(), *atari()])
 
@@ -172,7 +206,8 @@ def beyond() -> list[str]:
         "are Table 1's. From [results/report/table1_beyond.md](results/report/table1_beyond.md).",
         "",
         *_table1_rows("table1_beyond", envs), "",
-        _standing_sentence(departed, "the shifted mean curve") + " " + _goal_sentence(departed),
+        _standing_sentence(departed, "the shifted mean curve") + " " + _goal_sentence(departed)
+        + " " + made_on_sentence("table1_beyond", envs),
     ]
 
 

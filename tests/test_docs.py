@@ -177,17 +177,22 @@ def test_a_changed_report_changes_the_readme_with_no_hand_edit(tmp_path, monkeyp
     assert "| 0.01 (0.01–0.01) |" in line and old not in line
 
 
+def _readme_rows(title: str) -> tuple[list[str], str]:
+    """The README's table below the bold `title`: its rows' lines (header left out), and the
+    paragraph line under it."""
+    text = README.read_text(encoding="utf-8")
+    lines = text[text.index(f"**{title}**"):].splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("| ")) + 2
+    end = next(i for i in range(first, len(lines)) if not lines[i].startswith("| "))
+    return lines[first:end], lines[end + 1]
+
+
 def _readme_table(title: str) -> dict[str, list[str]]:
     """The README's table below the bold `title`: environment or game → its cells."""
-    text = README.read_text(encoding="utf-8")
-    start = text.index(f"**{title}**")
-    lines = text[start:].splitlines()
-    first = next(i for i, line in enumerate(lines) if line.startswith("| "))
     rows = {}
-    for line in lines[first + 2:]:
-        if not line.startswith("| "):
-            break
+    for line in _readme_rows(title)[0]:
         cells = [c.strip() for c in line.strip("|").split("|")]
+        cells[0] = cells[0].removesuffix(" †")  # a row with a seed that crossed CPUs or modes
         rows[f"{cells[0]} {cells[1]}" if title.startswith("Table 2") else cells[0]] = cells
     return rows
 
@@ -217,6 +222,49 @@ def test_readme_table1_cells_are_the_report_csvs(title, stem):
                     *[row[f"ours {p}%"] for p in (25, 50, 75, 100)],
                     row["seeds reaching TRPO's final score"], f"{done.get(env, 0)} of 6"]
         assert readme[env][:len(expected)] == expected, env
+
+
+@pytest.mark.parametrize("made,expected", [
+    ("native on Intel Xeon", False), ("portable on AMD EPYC", False),
+    ("native on unrecorded", False), ("native on Intel Xeon, unrecorded", False),
+    ("native on Intel Xeon @ 2.00GHz, AMD EPYC", True), ("native+portable on AMD EPYC", True),
+])
+def test_a_run_crossed_cpus_or_modes_when_its_made_on_names_two(made, expected):
+    assert _update_readme().crossed(made) is expected
+
+
+def test_a_seed_that_crossed_cpus_is_marked_and_named(tmp_path, monkeypatch):
+    update = _update_readme()
+    made = "made on (numerics · CPU)"
+    with open(tmp_path / "table1_runs.csv", "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, ["env", "seed", made])
+        w.writeheader()
+        w.writerows([{"env": "Walker2d-v5", "seed": "3", made: "native on Intel Xeon, AMD EPYC"},
+                     {"env": "Walker2d-v5", "seed": "4", made: "portable on AMD EPYC"},
+                     {"env": "Hopper-v5", "seed": "0", made: "native on Intel Xeon"}])
+    monkeypatch.setattr(update, "REPORT", tmp_path)
+    assert update.made_on_sentence("table1", ["Hopper", "Walker2d"]) == (
+        "† A seed trained in more than one numerics mode or on more than one CPU: Walker2d seed 3 "
+        "(native on Intel Xeon, AMD EPYC); retraining it from its job.toml gives its θ on no "
+        "single CPU. Every other seed was trained in one mode, on one CPU where its history "
+        "records the CPU.")
+    assert update.made_on_sentence("table1", ["Hopper"]).startswith("Every seed was trained")
+
+
+@pytest.mark.parametrize("title,stem", [("Table 1.", "table1"),
+                                        ("Table 1, es beyond the paper.", "table1_beyond")])
+def test_readme_marks_the_rows_with_a_seed_that_crossed_cpus_or_modes(title, stem):
+    """† beside exactly the rows whose runs CSV has a seed made in two modes or on two CPUs,
+    and the sentence under the table names each such seed."""
+    update = _update_readme()
+    rows, sentence = _readme_rows(title)
+    envs = [line.strip("|").split("|")[0].strip() for line in rows]
+    crossed = [r for r in _csv(f"{stem}_runs.csv") if update.crossed(r["made on (numerics · CPU)"])]
+    assert {e.removesuffix(" †") for e in envs if e.endswith(" †")} \
+        == {r["env"].removesuffix("-v5") for r in crossed}
+    assert "numerics mode" in sentence
+    for r in crossed:
+        assert f"{r['env'].removesuffix('-v5')} seed {r['seed']} (" in sentence
 
 
 def test_readme_table2_cells_are_the_report_csv():
