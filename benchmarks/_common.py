@@ -53,18 +53,28 @@ def es_run_rows(env_id: str, workers: int, seconds: float, population: int,
     """progress.csv rows of an `es train` run of `seconds` wall time, or of `iterations`
     iterations if given (no evaluation, no periodic checkpoints), made in-process with the
     64-64 MLP and seed 0: runs of the same iterations do the same episodes, whatever W."""
+    from escli.spec import validate
+
+    spec = validate({"name": "bench", "env": {"id": env_id}, "es": {"population": population},
+                     "budget": {"iterations": 1}}, "benchmark")  # spec_run_rows sets the budget
+    return spec_run_rows(spec, workers, seconds, iterations)
+
+
+def spec_run_rows(spec, workers: int, seconds: float, iterations: int = 0) -> list[dict]:
+    """progress.csv rows of an in-process `es train` run of the job `spec` (a JobSpec) with
+    `workers` workers for `seconds` wall time, or `iterations` iterations if given; no
+    evaluation, no periodic checkpoints, in a temporary directory."""
     import csv
     import tempfile
 
     from escli.runlog import SilentReporter
-    from escli.spec import validate
+    from escli.spec import override
     from escli.training import run_dir_for, start_run
 
-    spec = validate({"name": "bench", "env": {"id": env_id}, "es": {"population": population},
-                     "budget": {"timesteps": 0, "iterations": iterations,
-                                "wall_seconds": 0.0 if iterations else seconds},
-                     "workers": {"count": workers}, "eval": {"every": 0, "initial": False},
-                     "checkpoint": {"every": 10**9}}, "benchmark")
+    spec = override(spec, {"budget.timesteps": 0, "budget.iterations": iterations,
+                           "budget.wall_seconds": 0.0 if iterations else seconds,
+                           "workers.count": workers, "eval.every": 0, "eval.initial": False,
+                           "checkpoint.every": 10**9}, "benchmark")
     with tempfile.TemporaryDirectory() as out:
         start_run(spec, Path(out), SilentReporter())
         with open(run_dir_for(spec, Path(out)) / "progress.csv") as f:

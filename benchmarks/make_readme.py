@@ -10,7 +10,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ORDER = ("throughput", "scaling", "update", "memory", "atari_forward", "atari_preprocessing",
-         "atari_throughput", "atari_step_costs", "cluster_costs", "numerics")
+         "atari_throughput", "atari_step_costs", "cluster_costs", "numerics", "humanoid_step")
 TARGETS = {
     "throughput": "issue 15's targets at W = 2 with 40 pairs: es/ceiling >= 1.15 on each env, "
                   "es/raw >= 0.90 (its column)",
@@ -25,6 +25,8 @@ TARGETS = {
     "cluster_costs": "a model, not a measurement of a cluster: see docs/scaling.md",
     "numerics": "issue 39: what portable numerics costs against native; on a CPU whose own "
                 "kernels are Haswell's and X86_V3 both run the same code, so 1 up to noise",
+    "humanoid_step": "issue 40: Humanoid stepped directly only if measured faster (its episodes, "
+                     "and so θ, are gymnasium's bit for bit)",
 }
 
 

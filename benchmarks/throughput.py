@@ -14,7 +14,8 @@ is taken against the mean of its two neighbours; the reported ratio is the media
 The es policies also learn during the run, which the ceiling's do not; that difference stays.
 
 The raw ceiling is the same loop without gymnasium: per step the same MLP, `data.ctrl[:] = a`,
-`mujoco.mj_step(model, data, nstep=frame_skip)` and the observation built into a preallocated
+`mujoco.mj_step(model, data, nstep=frame_skip)` (and `mj_rnePostConstraint` for Humanoid, whose
+observation has the contact forces) and the observation built into a preallocated
 buffer (`escli.envs.mujoco`'s `_observe`), episodes ended by the environment's health check
 and its 1,000-step limit, reset by gymnasium's own `reset`. Nothing cheaper gives the same
 episodes, so es/raw is the share of the physics' rate that es keeps, and es/ceiling can reach
@@ -93,6 +94,8 @@ def _raw_loop(env_id: str, seconds: float, seed: int, out) -> None:
             x = np.asarray(obs, np.float32)
             data.ctrl[:] = np.tanh(np.tanh(x @ w1 + b1) @ w2 + b2) @ w3 + b3
             mujoco.mj_step(model, data, nstep=nstep)
+            if direct.forces:  # Humanoid's observation has the contact forces
+                mujoco.mj_rnePostConstraint(model, data)
             obs = direct._observe()
             steps, t = steps + 1, t + 1
             if t == limit or not healthy():

@@ -44,8 +44,8 @@ class EnvSpec(_Table):
                           "seed); 0 = none")
     direct: bool = Field(True, description="step the simulation directly instead of through "
                          "gymnasium's Python layer, where that was conformance-tested to give the "
-                         "same episodes bit for bit: the v5 Table 1 MuJoCo environments "
-                         "(escli/envs/mujoco.py) and the Atari preprocessing "
+                         "same episodes bit for bit: Table 1's v5 MuJoCo environments and "
+                         "Humanoid-v5 (escli/envs/mujoco.py), and the Atari preprocessing "
                          "(escli/envs/atari.py); false = always gymnasium")
     module_dir: str = Field("", description="where the module of a `module:Id` id was found, "
                             "when it is not importable as it is: `es train` looks in the current "

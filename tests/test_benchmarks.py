@@ -12,9 +12,21 @@ pytestmark = [pytest.mark.bench, pytest.mark.slow]
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
-@pytest.mark.parametrize("name", ["throughput", "scaling", "update", "memory", "atari_forward",
-                                  "atari_preprocessing", "atari_throughput", "atari_step_costs",
-                                  "cluster_costs", "numerics"])
+def _scripts() -> tuple[str, ...]:
+    """benchmarks/make_readme.py's ORDER: every script whose record the README shows."""
+    sys.path.insert(0, str(BENCH))
+    try:
+        import make_readme
+    finally:
+        sys.path.remove(str(BENCH))
+    return make_readme.ORDER
+
+
+def test_every_script_is_in_the_readme_order():
+    assert {p.stem for p in BENCH.glob("*.py")} - {"_common", "make_readme"} == set(_scripts())
+
+
+@pytest.mark.parametrize("name", _scripts())
 def test_benchmark_smoke_run(name):
     r = subprocess.run([sys.executable, str(BENCH / f"{name}.py"), "--smoke"],
                        capture_output=True, text=True, timeout=300)

@@ -16,7 +16,7 @@ from escli.policies import make_policy
 from escli.spec import EnvSpec, PolicySpec
 
 ENVS = ["Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Swimmer-v5", "InvertedPendulum-v5",
-        "InvertedDoublePendulum-v5"]
+        "InvertedDoublePendulum-v5", "Humanoid-v5"]
 STEPS = 400  # per episode at most (the env limits are 1000)
 
 
@@ -84,6 +84,23 @@ def test_kwargs_it_reads_from_the_instance():
     rng = np.random.default_rng(2)
     for seed in range(4):
         _same_episode(reference, direct, seed, lambda o, t: rng.uniform(-1, 1, 3).astype(np.float32))
+
+
+def test_humanoid_on_the_ground_with_the_contact_cost_clipped():
+    """A Humanoid that may lie down (health range wide) runs whole episodes in contact with the
+    floor, where the contact cost meets its clip; the positions stay in the observation."""
+    kwargs = {"healthy_z_range": (-10.0, 10.0), "contact_cost_weight": 5e-4,
+              "contact_cost_range": (0.0, 0.5), "exclude_current_positions_from_observation": False}
+    reference, direct = _pair("Humanoid-v5", kwargs)
+    rng = np.random.default_rng(3)
+    clipped = []
+    for seed in range(2):
+        def act(o, t):
+            clipped.append(reference.contact_cost == 0.5)  # the step before, as gymnasium saw it
+            return rng.uniform(-0.4, 0.4, 17).astype(np.float32)
+        assert _same_episode(reference, direct, seed, act) == STEPS
+    assert any(clipped) and not all(clipped)
+    assert direct.obs.size == reference.observation_space.shape[0] == 350
 
 
 @pytest.mark.parametrize("state_range", [None, ([-100.0] * 10, [100.0] * 10), (-0.5, 0.5)])

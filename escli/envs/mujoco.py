@@ -1,7 +1,7 @@
 """Stepping MuJoCo directly, past gymnasium's Python layer, with the same episodes bit for bit.
 
 A gymnasium v5 MuJoCo step is `mj_step` plus a good deal of Python: an action-shape check that
-builds an array, `mj_rnePostConstraint` (force quantities that these environments never read),
+builds an array, `mj_rnePostConstraint` (force quantities that only Humanoid reads),
 an observation assembled from fresh copies, reward terms through properties, and an info dict
 that rollouts throw away. `DirectEnv` does the same arithmetic on the same `MjModel`/`MjData`
 with preallocated buffers: the model file, the `reset` (gymnasium's own, so the reset noise is
@@ -26,6 +26,7 @@ import numpy as np
 TESTED = {"gymnasium": ("1.4.0",), "mujoco": ("4.0.1",)}
 # keyword arguments whose effect DirectEnv reads from the gymnasium instance
 KWARGS = frozenset({"forward_reward_weight", "ctrl_cost_weight", "healthy_reward",
+                    "contact_cost_weight", "contact_cost_range",
                     "terminate_when_unhealthy", "healthy_state_range", "healthy_z_range",
                     "healthy_angle_range", "reset_noise_scale", "frame_skip",
                     "exclude_current_positions_from_observation"})
@@ -45,6 +46,8 @@ class DirectEnv:
     returning what it returns. `step` reuses one observation buffer: the caller must not keep
     the array across steps (rollouts copy it into the policy's input)."""
 
+    forces = False  # whether the observation or reward reads cfrc_ext (mj_rnePostConstraint)
+
     def __init__(self, env):
         self.env = env  # gymnasium's instance: the model, the reset, the parameters
         self.model, self.data = env.model, env.data
@@ -62,6 +65,8 @@ class DirectEnv:
                              f"{np.shape(action)}")
         self.data.ctrl[:] = action
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        if self.forces:  # gymnasium calls it after every step; only cfrc_ext's readers need it
+            mujoco.mj_rnePostConstraint(self.model, self.data)
 
     def close(self) -> None:
         self.env.close()
@@ -162,6 +167,57 @@ class Swimmer(_Locomotion):
         return self._observe(), reward, False, False, self._info
 
 
+class Humanoid(DirectEnv):
+    """Humanoid-v5: forward velocity of the centre of mass, an alive bonus, control and contact
+    costs, and an observation of qpos[2:], qvel, cinert, cvel, qfrc_actuator and cfrc_ext. The
+    contact forces need `mj_rnePostConstraint` after the step, as gymnasium calls it. The
+    `include_*_in_observation` keys are not in KWARGS: their defaults (all in) are assumed."""
+
+    forces = True
+
+    def __init__(self, env):
+        super().__init__(env)
+        d = self.data
+        self.qpos, self._xipos, self._ctrl, self._cfrc_ext = d.qpos, d.xipos, d.ctrl, d.cfrc_ext
+        k = 2 if env._exclude_current_positions_from_observation else 0
+        parts = [d.qpos[k:], d.qvel, d.cinert[1:], d.cvel[1:], d.qfrc_actuator[6:],
+                 d.cfrc_ext[1:]]  # gymnasium's `_get_obs`, in its order: views into MjData
+        self.obs = np.empty(sum(x.size for x in parts))
+        ends = np.cumsum([0, *(x.size for x in parts)])
+        self._copies = [(self.obs[lo:hi], x.reshape(-1))
+                        for lo, hi, x in zip(ends[:-1], ends[1:], parts, strict=True)]
+        self._mass, self._mass_sum = self.model.body_mass, self.model.body_mass.sum()
+        self._fw, self._cw = env._forward_reward_weight, env._ctrl_cost_weight
+        self._contact_w, self._contact_range = env._contact_cost_weight, env._contact_cost_range
+        self._hr, self._terminate = env._healthy_reward, env._terminate_when_unhealthy
+        self._z_range = env._healthy_z_range
+        self._dt = env.model.opt.timestep * env.frame_skip  # gymnasium's `dt`
+
+    def _mass_center(self) -> np.ndarray:  # gymnasium's humanoid_v5.mass_center, the same einsum
+        return np.einsum("b,bj->j", self._mass, self._xipos)[0:2] / self._mass_sum
+
+    def _is_healthy(self):  # gymnasium's `is_healthy`: a numpy bool
+        min_z, max_z = self._z_range
+        return min_z < self.qpos[2] < max_z
+
+    def _observe(self) -> np.ndarray:
+        for obs_part, source in self._copies:
+            obs_part[:] = source
+        return self.obs
+
+    def step(self, action):
+        xy_before = self._mass_center()
+        self._simulate(action)
+        x_velocity, _ = (self._mass_center() - xy_before) / self._dt
+        healthy = self._is_healthy()
+        rewards = self._fw * x_velocity + healthy * self._hr
+        ctrl_cost = self._cw * _sum(np.square(self._ctrl))
+        contact_cost = np.clip(self._contact_w * _sum(np.square(self._cfrc_ext), axis=None),
+                               *self._contact_range)
+        reward = rewards - (ctrl_cost + contact_cost)
+        return self._observe(), reward, (not healthy) and self._terminate, False, self._info
+
+
 class InvertedPendulum(DirectEnv):
     def __init__(self, env):
         super().__init__(env)
@@ -193,6 +249,7 @@ DIRECT = {  # gymnasium class (module, name) → its direct stepping
     ("gymnasium.envs.mujoco.walker2d_v5", "Walker2dEnv"): Walker2d,
     ("gymnasium.envs.mujoco.half_cheetah_v5", "HalfCheetahEnv"): HalfCheetah,
     ("gymnasium.envs.mujoco.swimmer_v5", "SwimmerEnv"): Swimmer,
+    ("gymnasium.envs.mujoco.humanoid_v5", "HumanoidEnv"): Humanoid,
     ("gymnasium.envs.mujoco.inverted_pendulum_v5", "InvertedPendulumEnv"): InvertedPendulum,
     ("gymnasium.envs.mujoco.inverted_double_pendulum_v5", "InvertedDoublePendulumEnv"):
         InvertedDoublePendulum,
