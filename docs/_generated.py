@@ -161,7 +161,11 @@ def write_page(name: str, lines: list[str], tail: list[str] = ()) -> Path:
 
 def main(script: str, run_all, write) -> None:
     if sys.argv[1:] == ["run"]:
-        run_all()
+        try:
+            run_all()
+        except escli.EsError as e:  # SIGTERM or SIGINT included: the checkpoint is written
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(e.exit_code)
     elif sys.argv[1:] == ["write"]:
         print(write())
     else:

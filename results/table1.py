@@ -162,7 +162,11 @@ if __name__ == "__main__":
                              "e.g. 'atari-*/*'")
     a = parser.parse_args()
     if a.what == "run":
-        run_all(a.out.resolve(), a.table)
+        try:
+            run_all(a.out.resolve(), a.table)
+        except subprocess.CalledProcessError as e:  # e.g. SIGTERM: the run's checkpoint is kept
+            sys.exit(f"{' '.join(['es', *e.cmd[1:3]])}: stopped with exit status {e.returncode} "
+                     "(its log beside the run says why); run this again to continue")
     elif a.what == "verify":
         verify(a.out.resolve(), a.match, a.record)
     else:
