@@ -46,35 +46,33 @@ from escli.spec import load_spec
 
 JOB, SEED, BUDGET, WORKERS = "humanoid", 100, 5_000_000, 2
 OUT = DOCS / "ablation-runs" / "humanoid"
+# ARS V2 (Mania et al. 2018, Humanoid: 230 directions, all used, step 0.02, noise 0.0075,
+# states normalised with statistics of every state, the 5-per-step alive bonus removed):
+# a linear policy, plain SGD, no weight decay, every rollout feeding the statistics, the
+# environment's own horizon. ARS steps by α/(b·σ_R)·Σ(R⁺−R⁻)δ; with centred ranks in
+# place of R/σ_R the same step size needs lr ≈ 7α (rank differences have std ≈ 0.41, ARS's
+# normalised differences ≈ 1.41, and es divides by 2n, ARS by b = n), so 0.14.
+ARS = {"policy.hidden": "[]", "es.population": "230", "es.reward_shift": "5",
+       "es.sigma": "0.0075", "es.optimizer": "sgd", "es.momentum": "0",
+       "es.learning_rate": "0.14", "es.l2_coeff": "0", "es.obs_norm_prob": "1.0",
+       "es.episode_cap": "env"}
+ARS_NORM = {"policy.obs_clip": "0", "policy.obs_std_floor": "1e-7"}  # ARS's MeanStdFilter
 VARIANTS = {  # run directory → its overrides on jobs/humanoid.toml; the order is the queue's
     "mlp-240": {"es.population": "240", "es.reward_shift": "5"},
-    # ARS V2 (Mania et al. 2018, Humanoid: 230 directions, all used, step 0.02, noise 0.0075,
-    # states normalised with statistics of every state, the 5-per-step alive bonus removed):
-    # a linear policy, plain SGD, no weight decay, every rollout feeding the statistics, the
-    # environment's own horizon. ARS steps by α/(b·σ_R)·Σ(R⁺−R⁻)δ; with centred ranks in
-    # place of R/σ_R the same step size needs lr ≈ 7α (rank differences have std ≈ 0.41, ARS's
-    # normalised differences ≈ 1.41, and es divides by 2n, ARS by b = n), so 0.14.
-    "linear-ars-230": {"policy.hidden": "[]", "es.population": "230", "es.reward_shift": "5",
-                       "es.sigma": "0.0075", "es.optimizer": "sgd", "es.momentum": "0",
-                       "es.learning_rate": "0.14", "es.l2_coeff": "0",
-                       "es.obs_norm_prob": "1.0", "es.episode_cap": "env"},
+    "linear-ars-230": ARS,
     # ARS's update exactly: its returns divided by σ_R (`es.fitness_shaping = "std"`) in place
     # of centred ranks, and its observation normalisation (as linear-ars-230-norm). es's step
     # is lr/(2n)·Σ(F⁺−F⁻)ε and ARS's α/b·Σ(R⁺−R⁻)/σ_R·δ with b = n, so lr = 2α = 0.04.
-    "linear-ars-230-std": {"policy.hidden": "[]", "es.population": "230",
-                           "es.reward_shift": "5", "es.sigma": "0.0075", "es.optimizer": "sgd",
-                           "es.momentum": "0", "es.learning_rate": "0.04", "es.l2_coeff": "0",
-                           "es.obs_norm_prob": "1.0", "es.episode_cap": "env",
-                           "policy.obs_clip": "0", "policy.obs_std_floor": "1e-7",
+    "linear-ars-230-std": {**ARS, **ARS_NORM, "es.learning_rate": "0.04",
                            "es.fitness_shaping": "std"},
     # linear-ars-230 with ARS's own observation normalisation: divided by the std itself (ARS's
     # MeanStdFilter; here 61 of Humanoid-v5's 348 coordinates have a std below the reference's
     # floor of 0.1, most of them cinert's) and never clipped (the reference clips at ±5)
-    "linear-ars-230-norm": {"policy.hidden": "[]", "es.population": "230",
-                            "es.reward_shift": "5", "es.sigma": "0.0075", "es.optimizer": "sgd",
-                            "es.momentum": "0", "es.learning_rate": "0.14", "es.l2_coeff": "0",
-                            "es.obs_norm_prob": "1.0", "es.episode_cap": "env",
-                            "policy.obs_clip": "0", "policy.obs_std_floor": "1e-7"},
+    "linear-ars-230-norm": {**ARS, **ARS_NORM},
+    # the chosen recipe's step size and noise: linear-ars-230-long climbs about 45 per M
+    # timesteps from 15 M on; twice the step, or twice the noise, might climb faster
+    "linear-ars-230-lr-0.28": {**ARS, "es.learning_rate": "0.28"},
+    "linear-ars-230-sigma-0.015": {**ARS, "es.sigma": "0.015"},
     "mlp-1000": {"es.population": "1000", "es.reward_shift": "5"},
     "mlp256-240": {"policy.hidden": "[256, 256]", "es.population": "240",
                    "es.reward_shift": "5"},
