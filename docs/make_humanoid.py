@@ -19,6 +19,7 @@ longer budget from the start.
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -42,10 +43,12 @@ from _generated import (
 )
 
 from escli import rundir
+from escli.runlog import steppings
 from escli.spec import load_spec
 
 JOB, SEED, BUDGET, WORKERS = "humanoid", 100, 5_000_000, 2
 OUT = DOCS / "ablation-runs" / "humanoid"
+STEP_BENCH = DOCS.parent / "benchmarks" / "results" / "humanoid_step.json"  # its record
 # ARS V2 (Mania et al. 2018, Humanoid: 230 directions, all used, step 0.02, noise 0.0075,
 # states normalised with statistics of every state, the 5-per-step alive bonus removed):
 # a linear policy, plain SGD, no weight decay, every rollout feeding the statistics, the
@@ -231,6 +234,22 @@ def plot(out: Path = OUT, path: Path = FIGURE, variants: dict = VARIANTS) -> Pat
     return path
 
 
+def stepping_note(labels: list[str], out: Path = OUT) -> str:
+    """Which runs stepped Humanoid directly (history.jsonl's `stepping`): the same θ as
+    gymnasium's step, faster, so timesteps/s and minutes compare only within one stepping."""
+    how = {label: steppings(run_dir(label, out)) for label in labels
+           if started(run_dir(label, out))}
+    direct = [label for label, s in how.items() if "direct MuJoCo" in s]
+    bench = json.loads(STEP_BENCH.read_text(encoding="utf-8"))
+    text = ("Stepping: Humanoid-v5 is stepped directly since 2026-12-23 (`env.direct`, the same "
+            f"episodes and θ as gymnasium's step, {bench['ratio']:.2f} times its timesteps/s "
+            f"end to end on {bench['machine']['cpu']}, 2 workers: `{bench['command']}`); runs "
+            "whose history does not record it were stepped through gymnasium, so timesteps/s "
+            "and minutes compare only between runs stepped alike. ")
+    return text + (f"Stepped directly (in part or whole): {', '.join(direct)}." if direct
+                   else "Every run here was stepped through gymnasium.")
+
+
 def section(out: Path = OUT, budget: int = BUDGET, variants: dict = VARIANTS,
             longer: dict = LONGER) -> list[str]:
     """docs/ablations.md's Humanoid part, from the runs below `out` so far (unfinished ones
@@ -292,6 +311,7 @@ def section(out: Path = OUT, budget: int = BUDGET, variants: dict = VARIANTS,
                      + " |")
     lines += ["", f"![Humanoid tuning curves]({FIGURE.name}) (`{FIGURE.name}`, from the "
               "same runs: each variant's training evaluations, its -long run where it has one)"]
+    lines += ["", stepping_note([label for label, _, _ in rows_], out)]
     lines += [f"\n{label}: {text}." for label, text in CAVEATS.items() if label in variants]
     if pruned := [v for v in PRUNED if v in variants]:
         lines += ["", f"Queued for 30 M timesteps as well, and stopped at 5 M, where each was "

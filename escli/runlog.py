@@ -180,26 +180,32 @@ class ProgressLog:
         atomic_write(self.path, out.getvalue().encode())
 
 
-def record_start(run_dir: Path, provenance: dict, software: dict, command: str) -> None:
+def record_start(run_dir: Path, provenance: dict, software: dict, command: str,
+                 stepping: str | None = None) -> None:
     """The first line of `RUN_DIR/history.jsonl`: where and in which numerics mode the run
     was started (`provenance`: the mode, the master's and each distinct worker host's
-    kernels), the versions, the command."""
-    _append_history(run_dir, {"event": "start", "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                              "iteration": 0, "provenance": provenance, "software": software,
-                              "command": command})
+    kernels), the versions, the command, and how rollouts step the environment (`stepping`,
+    `envs.stepping`'s words: it changes the speed, never θ)."""
+    entry = {"event": "start", "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "iteration": 0,
+             "provenance": provenance, "software": software, "command": command}
+    if stepping is not None:
+        entry["stepping"] = stepping
+    _append_history(run_dir, entry)
 
 
 def record_resume(run_dir: Path, iteration: int, changes: list[Change], software: dict,
                   command: str, provenance: dict | None = None,
-                  accepted_numerics: str | None = None) -> None:
+                  accepted_numerics: str | None = None, stepping: str | None = None) -> None:
     """Add one line to `RUN_DIR/history.jsonl` for a resume from `iteration`: when, the keys
     changed (`shapes_theta` ones accepted with --accept-changes listed in `accepted`), where
     and in which numerics mode it continued (`provenance`; `accepted_numerics`, the numerics
-    difference that --accept-changes let through), the versions, the command."""
+    difference that --accept-changes let through), the versions, the command, the stepping."""
     entry = {"event": "resume", "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
              "iteration": iteration, "changes": {c.key: [c.old, c.new] for c in changes},
              "accepted": [c.key for c in changes if c.shapes_theta],
              "software": software, "command": command}
+    if stepping is not None:
+        entry["stepping"] = stepping
     if provenance is not None:
         entry["provenance"] = provenance
     if accepted_numerics:
@@ -222,6 +228,18 @@ def history(run_dir: Path, starts: bool = False) -> list[dict[str, Any]]:
         return []
     lines = [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line]
     return [h for h in lines if starts or h.get("event", "resume") == "resume"]
+
+
+def steppings(run_dir: Path) -> tuple[str, ...]:
+    """How the run's sessions stepped the environment ("direct MuJoCo", "gymnasium", …), each
+    once, oldest first; "unrecorded" for a start or resume written before the history
+    recorded it. It changes a run's speed, never its θ."""
+    out: list[str] = []
+    for h in history(run_dir, starts=True):
+        if h.get("event", "resume") in ("start", "resume"):
+            how = h.get("stepping", "unrecorded")
+            out += [how] if how not in out else []
+    return tuple(out)
 
 
 def accepted_changes(run_dir: Path) -> list[tuple[int, str]]:

@@ -75,7 +75,7 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
                 rundir.atomic_write(job, to_toml(spec).encode())
                 ProgressLog(rundir.progress_file(run_dir)).create()
                 made = provenance(backend, reporter)
-                record_start(run_dir, made, software(), " ".join(["es", *sys.argv[1:]]))
+                record_start(run_dir, made, software(), " ".join(["es", *sys.argv[1:]]), how)
             trainer = Trainer(spec, run_dir, backend, state, Counters(timesteps=ref_steps),
                               reporter, _policy_arrays(cfg), made)
             reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers, None, how,
@@ -158,7 +158,7 @@ def _resume_locked(run_dir, job, reporter, timesteps, iterations, workers, overr
             made = provenance(backend, reporter)
             rundir.atomic_write(job, to_toml(spec).encode())
             record_resume(run_dir, ckpt.state.iteration, changes, software(),
-                          " ".join(["es", *sys.argv[1:]]), made, accepted_numerics)
+                          " ".join(["es", *sys.argv[1:]]), made, accepted_numerics, how)
             log = ProgressLog(rundir.progress_file(run_dir))
             log.truncate_after(ckpt.state.iteration)
         trainer = Trainer(spec, run_dir, backend, ckpt.state, Counters(**ckpt.counters), reporter,

@@ -11,6 +11,7 @@ import pytest
 from conftest import REPO, tiny_job_text
 
 import escli
+from escli.runlog import history, steppings
 
 
 def test_the_public_surface_is_what_docs_api_md_documents():
@@ -31,6 +32,12 @@ def test_train_resume_evaluate_report_from_python(tmp_path):
     assert run.run_dir == tmp_path / "runs" / "tiny" / "seed-0" and run.best_eval is not None
     more = escli.resume(run.run_dir, iterations=3)
     assert more.iterations == 3 and more.timesteps > run.timesteps
+    # how rollouts stepped the environment, in the start line and each resume's
+    assert [(h["event"], h["stepping"]) for h in history(run.run_dir, starts=True)] \
+        == [("start", "direct MuJoCo"), ("resume", "direct MuJoCo")]
+    assert steppings(run.run_dir) == ("direct MuJoCo",)
+    plain = escli.train(job, out=tmp_path / "plain", overrides=["env.direct=false"])
+    assert history(plain.run_dir, starts=True)[0]["stepping"] == "gymnasium"
     lines = []
     ev = escli.evaluate(run.run_dir, episodes=2, said=lines.append)
     assert isinstance(ev, escli.Evaluation) and len(ev.returns) == 2 and ev.iteration == 3

@@ -102,6 +102,10 @@ def test_a_tiny_queue_trains_evaluates_and_is_written(mh, tmp_path, monkeypatch)
     assert any(line.startswith("At 0.002 M timesteps, the finished runs by their final θ's "
                                "10-episode evaluation: ") for line in ranked)
     assert lines[1] == "## Humanoid-v5: choosing the job"
+    # every run here was stepped directly (Humanoid's direct step), mlp-1000 not at all
+    assert any(line.startswith("Stepping: ") and line.endswith(
+        "Stepped directly (in part or whole): mlp-240, linear-240, linear-240-long.")
+        for line in lines)
     assert any("--set 'policy.hidden=[]'" in line for line in lines)
     assert sum(line.startswith("| mlp-240* |") for line in lines) == 2  # unfinished: marked
     assert any(line.startswith("| mlp-1000 |") and "not started" in line for line in lines)
