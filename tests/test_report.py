@@ -25,11 +25,13 @@ def read_csv(path: Path) -> list[dict]:
 
 
 def fake_run(root: Path, seed: int, evals: list[tuple[int, float]], env_id="InvertedPendulum-v5",
-             name="ip", extra_rows=0, env: dict | None = None, es: dict | None = None) -> Path:
+             name="ip", extra_rows=0, env: dict | None = None, es: dict | None = None,
+             policy: dict | None = None) -> Path:
     """A run directory with the given (timesteps, eval return) rows, written as `es` writes them;
-    `env`, `es`: more [env] and [es] keys."""
+    `env`, `es`, `policy`: more [env], [es] and [policy] keys."""
     spec = validate({"name": name, "seed": seed, "env": {"id": env_id, **(env or {})},
-                     "es": es or {}, "budget": {"timesteps": 1}}, "synthetic")
+                     "es": es or {}, "policy": policy or {}, "budget": {"timesteps": 1}},
+                    "synthetic")
     run = root / name / f"seed-{seed}"
     run.mkdir(parents=True)
     (run / "job.toml").write_text(to_toml(spec))
@@ -89,9 +91,11 @@ def test_mean_curve_and_crossings_are_hand_computed(tmp_path):
 def test_a_reward_shifted_job_is_the_second_table_and_other_rows_repeat_table_1(tmp_path):
     # faithful Hopper and InvertedPendulum; a shifted Hopper: Table 1 keeps the faithful rows
     # only, the beyond table has the shifted Hopper and InvertedPendulum's row again
-    fake_run(tmp_path, 0, [(1_000_000, 1000.0), (2_000_000, 1000.0)], "Hopper-v5", "hopper")
+    bins = {"action": "bins"}  # the paper's Hopper head
+    fake_run(tmp_path, 0, [(1_000_000, 1000.0), (2_000_000, 1000.0)], "Hopper-v5", "hopper",
+             policy=bins)
     fake_run(tmp_path, 0, [(1_000_000, 1877.45), (2_000_000, 3403.46)], "Hopper-v5",
-             "hopper-beyond", es={"reward_shift": 1.0})
+             "hopper-beyond", es={"reward_shift": 1.0}, policy=bins)
     fake_run(tmp_path, 0, [(100_000, 300.0), (200_000, 1000.0)])
     out = report.build(tmp_path)
     faithful = read_csv(tmp_path / "report" / "table1_layout.csv")
@@ -115,6 +119,26 @@ def test_a_reward_shifted_job_is_the_second_table_and_other_rows_repeat_table_1(
     assert "table1_beyond.md" in index and "table1-beyond-grid.png" in index
     assert (tmp_path / "report" / "figures" / "table1-beyond-grid.svg").is_file()
     assert [t.title for t in out.tables if t.rows][3].startswith("Table 1, es beyond the paper")
+
+
+def test_another_action_head_than_the_papers_is_a_departure_named_with_the_others(tmp_path):
+    """Continuous actions on Hopper (the paper binned it) make a run the second table's, alone
+    or beside a reward shift; on InvertedPendulum (continuous in the paper) they do not."""
+    fake_run(tmp_path, 0, [(1_000_000, 1000.0)], "Hopper-v5", "hopper", policy={"action": "bins"})
+    fake_run(tmp_path, 0, [(1_000_000, 3500.0)], "Hopper-v5", "hopper-continuous")
+    fake_run(tmp_path, 0, [(1_000_000, 3500.0)], "Hopper-v5", "hopper-beyond",
+             es={"reward_shift": 1.0, "top_directions": 20})
+    fake_run(tmp_path, 0, [(100_000, 300.0), (200_000, 1000.0)])
+    report.build(tmp_path)
+    faithful = read_csv(tmp_path / "report" / "table1_layout.csv")
+    beyond = read_csv(tmp_path / "report" / "table1_beyond_layout.csv")
+    assert [r["environment (job)"] for r in faithful] == ["Hopper (hopper)",
+                                                          "InvertedPendulum (ip)"]
+    assert {r["environment (job)"]: r["differs from the paper"] for r in beyond} == {
+        "Hopper (hopper-beyond)": "es.reward_shift = 1, es.top_directions = 20, "
+                                  "policy.action = continuous (the paper: bins)",
+        "Hopper (hopper-continuous)": "policy.action = continuous (the paper: bins)",
+        "InvertedPendulum (ip)": "nothing (Table 1's row)"}
 
 
 def test_without_a_departure_there_is_no_second_table(tmp_path):

@@ -104,6 +104,19 @@ def table2() -> tuple[AtariScores, ...]:
         for r in _rows("table2.csv"))
 
 
+# Section 4.1: "For the hopping and swimming tasks, we discretized the actions for ES into 10
+# bins for each action component"; every other Table 1 task maps to continuous actions
+BINNED = frozenset({"Hopper-v5", "Swimmer-v5"})
+
+
+def paper_action(env_id: str) -> str | None:
+    """The paper's ES action head for a Table 1 environment (`policy.action`: "bins" or
+    "continuous"); None outside Table 1."""
+    if not levels_for(env_id):
+        return None
+    return "bins" if env_id in BINNED else "continuous"
+
+
 def levels_for(env_id: str) -> list[TrpoLevel]:
     """Table 3's four levels for a gymnasium id (empty if the paper has none)."""
     return sorted((lv for lv in table3() if lv.gym_id == env_id), key=lambda lv: lv.progress_pct)

@@ -60,14 +60,22 @@ class Run:
     theta0_eval: float | None = None  # row 0's evaluation: θ₀, before any update
     reward_shift: float = 0.0  # es.reward_shift: 0 is the paper's method (Table 1)
     top_directions: int = 0  # es.top_directions: 0 is the paper's method (Table 1)
+    action: str = "continuous"  # policy.action; the paper's for the env: paper.paper_action
     made_on: str = "native on unrecorded"  # numerics modes and CPUs (runlog.made_on)
     retrain: str = "unknown"  # where a retrain from job.toml gives its θ (MadeOn.retrain_anywhere)
 
     @property
+    def action_departs(self) -> bool:
+        """Its action head is not the paper's for its Table 1 environment (continuous where
+        the paper binned, or bins where it did not)."""
+        return paper.paper_action(self.env_id) not in (None, self.action)
+
+    @property
     def beyond(self) -> bool:
         """Trained with a departure from the paper's method that the report knows of (a
-        reward shift, ARS's top directions): the second Table 1's, not Table 1's."""
-        return self.reward_shift != 0.0 or self.top_directions != 0
+        reward shift, ARS's top directions, another action head): the second Table 1's, not
+        Table 1's."""
+        return self.reward_shift != 0.0 or self.top_directions != 0 or self.action_departs
 
     @property
     def timesteps_k(self) -> np.ndarray:
@@ -108,6 +116,7 @@ def load_run(run_dir: Path) -> Run:
                theta0_eval=next((float(r["eval_return_mean"]) for r in rows[:1]
                                  if r["iteration"] == "0" and r.get("eval_return_mean")), None),
                reward_shift=spec.es.reward_shift, top_directions=spec.es.top_directions,
+               action=spec.policy.action,
                made_on=str(made), retrain=made.retrain_anywhere())
 
 

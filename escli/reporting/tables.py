@@ -9,8 +9,9 @@ interpolating inside the segment where it crosses. Each seed's own crossing (on 
 curve) gives the spread beside the mean's ratio and the count of seeds that reach a level.
 
 Two Table 1s: the faithful one, of the groups trained with the paper's method, and "es beyond
-the paper", of the groups trained with a measured departure from it (today: es.reward_shift),
-each environment without one repeating its faithful row (`beyond_table1`).
+the paper", of the groups trained with a departure from it (`Run.beyond`: a reward shift, top
+directions, an action head other than the paper's), each environment without one repeating its
+faithful row (`beyond_table1`).
 
 Humanoid's time to a score (`humanoid`), against the paper's section 4.3: per run, the first
 training evaluation at or above each of `HUMANOID_LEVELS` (the point `first_crossing` starts

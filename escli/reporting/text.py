@@ -104,10 +104,21 @@ def _ours(lr: LevelResult) -> str:
 
 
 def _departure(row: Table1Row) -> str:
-    """The beyond table's 'differs from the paper' cell."""
+    """The beyond table's 'differs from the paper' cell: each departure its runs share or
+    not, with its values across them ("es.reward_shift = 1, policy.action = continuous")."""
     if not row.beyond:
         return "nothing (Table 1's row)"
-    return "es.reward_shift = " + "/".join(f"{x:g}" for x in row.reward_shifts)
+    runs = row.curve.runs
+    parts = []
+    if any(r.reward_shift for r in runs):
+        parts.append("es.reward_shift = " + "/".join(f"{x:g}" for x in row.reward_shifts))
+    if any(r.top_directions for r in runs):
+        parts.append("es.top_directions = " + "/".join(
+            str(x) for x in sorted({r.top_directions for r in runs})))
+    if any(r.action_departs for r in runs):
+        parts.append("policy.action = " + "/".join(sorted({r.action for r in runs}))
+                     + f" (the paper: {paper.paper_action(row.env_id)})")
+    return ", ".join(parts)
 
 
 def table1_detail(rows: list[Table1Row], beyond: bool = False) -> Table:
