@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import os
 import shlex
+import shutil
 import sys
 from contextlib import nullcontext
 from pathlib import Path
@@ -48,6 +49,18 @@ def advance(job: str, seed: int, out: Path, sets: dict[str, str], timesteps: int
     if not finished(run, timesteps):
         print(f"{shown(run)}: {'resume' if started(run) else 'train'}", flush=True)
     return sweep_advance(spec, out, lambda: nullcontext(SilentReporter(warnings=True)), workers)
+
+
+def fork(run: Path, copy: Path) -> None:
+    """Start `copy` as `run` so far (job.toml, progress, history, checkpoints; not its
+    evaluation.json), unless `copy` is already a run: `es resume` then continues it exactly."""
+    if started(copy):
+        return
+    tmp = copy.with_name(copy.name + ".forking")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(run, tmp, ignore=shutil.ignore_patterns(rundir.EVALUATION_FILE,
+                                                            rundir.LOCK_FILE))
+    tmp.rename(copy)
 
 
 def evaluate_final(run: Path, budget: int, episodes: int = 10) -> None:

@@ -25,6 +25,8 @@ from _generated import (
     cell,
     evaluate_final,
     figures,
+    finished,
+    fork,
     job_summary,
     machine,
     main,
@@ -52,6 +54,10 @@ VARIANTS = {  # run directory → its overrides on jobs/beyond/hopper.toml; the 
     # ~270 (12.5 M timesteps), so Adam's step halves every 40 updates from there (÷8 by 270)
     "lr-decay-150": {"es.lr_decay_start": "150", "es.lr_half_life": "40"},
 }
+# Continued past 12.5 M, seed by seed, in a run directory of its own (<variant>-long: a copy of
+# the finished run, resumed): continuous seed 100 passed TRPO's final score at 10.9 M and
+# seed 101 was still climbing at 12.5 M (issue 41's "a longer budget")
+LONGER = {"continuous": 25_000_000}
 # TRPO's score at 25, 50, 75 and 100 % of its training (the paper's Table 3, table3.csv);
 # success is a seed past the 100 % one, TRPO's final score
 LEVELS = {lv.progress_pct: lv.trpo_score for lv in paper.levels_for(BASE.env.id)}
@@ -62,14 +68,28 @@ def run_dir(variant: str, seed: int, out: Path = OUT) -> Path:
 
 
 def run_all(out: Path = OUT, budget: int = BUDGET, variants: dict = VARIANTS,
-            seeds: tuple[int, ...] = SEEDS) -> None:
+            seeds: tuple[int, ...] = SEEDS, longer: dict = LONGER) -> None:
     """Bring each run to `budget`, seed by seed and, within a seed, variant by variant, one at a
     time, and score each finished run's final θ with `es evaluate --episodes 10`
-    (evaluation.json)."""
+    (evaluation.json); a variant in `longer` is then continued, as <variant>-long, to its
+    longer budget before the next variant."""
     for seed in seeds:
         for variant, sets in variants.items():
-            evaluate_final(advance(JOB, seed, out / variant, {**sets, **KEEP}, budget, WORKERS),
-                           budget)
+            run = advance(JOB, seed, out / variant, {**sets, **KEEP}, budget, WORKERS)
+            evaluate_final(run, budget)
+            if variant in longer and finished(run, budget):
+                label = f"{variant}-long"
+                fork(run, run_dir(label, seed, out))
+                evaluate_final(advance(JOB, seed, out / label, {**sets, **KEEP},
+                                       longer[variant], WORKERS), longer[variant])
+
+
+def runs(variants: dict = VARIANTS, longer: dict = LONGER, budget: int = BUDGET
+         ) -> list[tuple[str, str, int]]:
+    """The queue's run kinds as (label, variant, budget): each variant at `budget`, then each
+    -long continuation."""
+    return ([(v, v, budget) for v in variants]
+            + [(f"{v}-long", v, b) for v, b in longer.items() if v in variants])
 
 
 def measures(path: Path, budget: int) -> dict:
@@ -112,41 +132,52 @@ def _header(out: Path, budget: int, seeds: tuple[int, ...]) -> list[str]:
 
 
 def section(out: Path = OUT, budget: int = BUDGET, variants: dict = VARIANTS,
-            seeds: tuple[int, ...] = SEEDS) -> list[str]:
+            seeds: tuple[int, ...] = SEEDS, longer: dict = LONGER) -> list[str]:
     """docs/ablations.md's Hopper part, from the runs below `out` so far (unfinished ones
-    marked, with what they reached; runs not started say so)."""
+    marked, with what they reached; runs not started say so); a -long run's row is its
+    variant's run continued to its longer budget."""
     final = f"{LEVELS[100]:,.0f}"
     lines = [*_header(out, budget, seeds), "```sh"]
     for seed in seeds:
         for variant, sets in variants.items():
             lines += [f"# {variant}, seed {seed}",
                       train_command(JOB, seed, budget, out / variant, {**sets, **KEEP}, WORKERS)]
+            if variant in longer:
+                long_run = shown(run_dir(f"{variant}-long", seed, out))
+                lines += [f"# {variant}-long, seed {seed}: a copy of that finished run, continued",
+                          f"cp -r {shown(run_dir(variant, seed, out))} {long_run}  # without "
+                          "evaluation.json", f"es resume {long_run} --timesteps {longer[variant]}"]
     by_seed = " / ".join(map(str, seeds))
     lines += ["```", "",
               f"| variant | overrides | finished | past {final}: best | past {final}: final | "
               f"final, seeds {by_seed} | best, seeds {by_seed} |", "|---" * 7 + "|"]
-    table = {v: {s: measures(run_dir(v, s, out), budget) for s in seeds} for v in variants}
-    for variant, ms in table.items():
+    kinds = runs(variants, longer, budget)
+    table = {label: {s: measures(run_dir(label, s, out), b) for s in seeds}
+             for label, _, b in kinds}
+    for label, variant, b in kinds:
         sets = ", ".join(f"`{k}={v}`" for k, v in variants[variant].items()) or "—"
-        runs = list(ms.values())
-        done = sum(m["status"] == "finished" for m in runs)
-        mark = "*" if any(marked("", m) for m in runs) else ""  # a seed unfinished, under way
+        if b != budget:
+            sets += f"; to {b / 1e6:g} M timesteps"
+        ms = list(table[label].values())
+        done = sum(m["status"] == "finished" for m in ms)
+        mark = "*" if any(marked("", m) for m in ms) else ""  # a seed unfinished, under way
         lines.append(
-            f"| {variant}{mark} | {sets} | {done} of {len(runs)} | "
-            f"{_past([m.get('best') for m in runs])} of {len(runs)}{mark} | "
-            f"{_past([m.get('evaluate') for m in runs])} of {len(runs)}{mark} | "
-            + " / ".join(marked(cell(m.get("evaluate")), m) for m in runs) + " | "
-            + " / ".join(marked(cell(m.get("best")), m) for m in runs) + " |")
+            f"| {label}{mark} | {sets} | {done} of {len(ms)} | "
+            f"{_past([m.get('best') for m in ms])} of {len(ms)}{mark} | "
+            f"{_past([m.get('evaluate') for m in ms])} of {len(ms)}{mark} | "
+            + " / ".join(marked(cell(m.get("evaluate")), m) for m in ms) + " | "
+            + " / ".join(marked(cell(m.get("best")), m) for m in ms) + " |")
     lines += ["", "| variant | seed | status | final | best | "
               + " | ".join(f"≥ {score:,.0f} ({pct} %)" for pct, score in LEVELS.items())
               + " | wall (min) |", "|---" * (len(LEVELS) + 6) + "|"]
-    for variant, ms in table.items():
+    for label, ms in table.items():
         for seed, m in ms.items():
-            lines.append(f"| {marked(variant, m)} | {seed} | {m['status']} | "
+            lines.append(f"| {marked(label, m)} | {seed} | {m['status']} | "
                          f"{cell(m.get('evaluate'))} | {cell(m.get('best'))} | "
                          + " | ".join(reached(m.get(score)) for score in LEVELS.values())
                          + f" | {cell(m.get('wall_min'))} |")
-    return lines
+    return lines + ["", "Levels and wall-clock minutes of a -long run count from its variant's "
+                    "run's start at 0."]
 
 
 if __name__ == "__main__":

@@ -20,7 +20,6 @@ longer budget from the start.
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 from _generated import (
@@ -31,6 +30,7 @@ from _generated import (
     evaluate_final,
     figures,
     finished,
+    fork,
     job_summary,
     machine,
     main,
@@ -124,18 +124,6 @@ def run_all(out: Path = OUT, budget: int = BUDGET, variants: dict = VARIANTS,
             fork(run, run_dir(f"{variant}-long", out))
             evaluate_final(advance(JOB, SEED, long_out, {**sets, **KEEP}, longer[variant],
                                    WORKERS), longer[variant])
-
-
-def fork(run: Path, copy: Path) -> None:
-    """Start `copy` as `run` so far (job.toml, progress, history, checkpoints; not its
-    evaluation.json), unless `copy` is already a run: `es resume` then continues it exactly."""
-    if started(copy):
-        return
-    tmp = copy.with_name(copy.name + ".forking")
-    shutil.rmtree(tmp, ignore_errors=True)
-    shutil.copytree(run, tmp, ignore=shutil.ignore_patterns(rundir.EVALUATION_FILE,
-                                                            rundir.LOCK_FILE))
-    tmp.rename(copy)
 
 
 def runs(variants: dict = VARIANTS, longer: dict = LONGER, budget: int = BUDGET

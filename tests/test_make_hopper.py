@@ -46,12 +46,25 @@ def test_the_queue_runs_seed_by_seed(mh, monkeypatch):
     calls = []
     monkeypatch.setattr(mh, "advance", lambda *a: calls.append(a) or a)
     monkeypatch.setattr(mh, "evaluate_final", lambda run, budget: calls.append(("eval", budget)))
+    monkeypatch.setattr(mh, "finished", lambda run, budget: True)
+    monkeypatch.setattr(mh, "fork", lambda run, copy: calls.append(("fork", run[2].name,
+                                                                    copy.parts[-3])))
     mh.run_all()
-    trains = [c for c in calls if c[0] != "eval"]
-    assert [(c[1], c[2].name) for c in trains] == [(s, v) for s in mh.SEEDS for v in mh.VARIANTS]
-    assert all(c[0] == "beyond/hopper" and c[4] == mh.BUDGET and c[5] == 2 for c in trains)
-    assert all(c[3] == {**mh.VARIANTS[c[2].name], "checkpoint.keep": "1"} for c in trains)
-    assert calls[1::2] == [("eval", mh.BUDGET)] * len(trains)  # each run scored after it
+    trains = [c for c in calls if c[0] == "beyond/hopper"]
+    # seed by seed: each variant, and right after a LONGER one its -long continuation
+    assert [(c[1], c[2].name) for c in trains] == [
+        (s, label) for s in mh.SEEDS for v in mh.VARIANTS
+        for label in [v, *([f"{v}-long"] if v in mh.LONGER else [])]]
+    assert mh.LONGER == {"continuous": 25_000_000}
+    assert [c[4] for c in trains] == [mh.LONGER.get(c[2].name.removesuffix("-long"), 0)
+                                      if c[2].name.endswith("-long") else mh.BUDGET
+                                      for c in trains]
+    assert all(c[5] == 2 for c in trains)
+    assert all(c[3] == {**mh.VARIANTS[c[2].name.removesuffix("-long")], "checkpoint.keep": "1"}
+               for c in trains)
+    assert calls.count(("fork", "continuous", "continuous-long")) == len(mh.SEEDS)
+    evals = [c for c in calls if c[0] == "eval"]
+    assert evals == [("eval", c[4]) for c in trains]  # each run scored after it
 
 
 @pytest.mark.slow
@@ -59,7 +72,8 @@ def test_a_tiny_queue_trains_evaluates_and_is_written(mh, tmp_path, monkeypatch)
     small = {"es.population": "4", "eval.every": "2"}
     queue = {v: {**mh.VARIANTS[v], **small} for v in ("base", "continuous")}
     seeds = (100, 101)
-    mh.run_all(tmp_path, 2000, queue, seeds)
+    longer = {"continuous": 4000}
+    mh.run_all(tmp_path, 2000, queue, seeds, longer)
     monkeypatch.setattr(mh, "LEVELS", {25: 1, 50: 1, 75: 1, 100: 10**6})  # all reach 1, none 10**6
     for variant in queue:
         for seed in seeds:
@@ -67,12 +81,20 @@ def test_a_tiny_queue_trains_evaluates_and_is_written(mh, tmp_path, monkeypatch)
             assert load_spec(rundir.job_file(path)).policy.action == (
                 "continuous" if variant == "continuous" else "bins")
             check_scored(mh.measures, path, 2000)
-    lines = mh.section(tmp_path, 2000, queue, seeds)
+    for seed in seeds:  # continuous-long: the finished 2,000-timestep run, resumed to 4,000
+        long_progress = check_scored(mh.measures, mh.run_dir("continuous-long", seed, tmp_path),
+                                     4000)
+        assert len(long_progress) > len(rundir.progress_file(
+            mh.run_dir("continuous", seed, tmp_path)).read_text().splitlines()) - 1
+    lines = mh.section(tmp_path, 2000, queue, seeds, longer)
+    assert _row(lines, "continuous-long", "; to 0.004 M timesteps | 2 of 2 |")
+    assert any(line.startswith("es resume ") and "continuous-long" in line for line in lines)
     assert lines[1] == "## Hopper-v5: what lifts the plateau"
     assert any("--seed 101" in line and "--set policy.action=continuous" in line for line in lines)
     assert _row(lines, "base", "| 2 of 2 | 0 of 2 | 0 of 2 |")  # summary: finished, past, past
     monkeypatch.setattr(mh, "LEVELS", {25: 1, 50: 1, 75: 1, 100: 1})  # now every seed is past it
-    lines = mh.section(tmp_path, 10**6, {**queue, "top-20": mh.VARIANTS["top-20"]}, (*seeds, 102))
+    lines = mh.section(tmp_path, 10**6, {**queue, "top-20": mh.VARIANTS["top-20"]}, (*seeds, 102),
+                       longer)
     assert _row(lines, "base*", "| 0 of 3 | 2 of 3* | 2 of 3* |")  # unfinished: marked
     assert sum(line.startswith("| continuous* | ") for line in lines) == 3  # summary, 2 seeds
     assert _row(lines, "continuous", "| 102 | not started |")
