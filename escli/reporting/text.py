@@ -104,8 +104,9 @@ def _ours(lr: LevelResult) -> str:
 
 
 def _departure(row: Table1Row) -> str:
-    """The beyond table's 'differs from the paper' cell: each departure its runs share or
-    not, with its values across them ("es.reward_shift = 1, policy.action = continuous")."""
+    """The beyond table's 'differs from the paper' cell: each departure that any of the row's
+    runs makes, with its values across them ("es.reward_shift = 1, policy.action = continuous
+    (the paper: bins)")."""
     if not row.beyond:
         return "nothing (Table 1's row)"
     runs = row.curve.runs
