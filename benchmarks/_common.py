@@ -38,6 +38,12 @@ def process_rate(loop, workers: int, seconds: float, *args) -> float:
     return total / seconds
 
 
+def vs_neighbours(values: list[float], baselines: list[float]) -> list[float]:
+    """Each of `values` (runs 0 … n-1) over the mean of its two neighbouring baseline runs
+    (r and r + 1 of n + 1, measured B V B V … B), so the machine's drift hits both sides."""
+    return [v / statistics.mean(baselines[r : r + 2]) for r, v in enumerate(values)]
+
+
 def timed(fn, repeat: int = 3) -> float:
     """Median wall seconds of `repeat` calls of `fn`."""
     times = []

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save  # noqa: E402
+from _common import print_table, save, vs_neighbours  # noqa: E402
 
 from escli.envs import make_env, make_rollout_env  # noqa: E402
 from escli.spec import EnvSpec  # noqa: E402
@@ -54,7 +54,7 @@ def main() -> None:
     for _ in range(rounds):
         direct_rates.append(agent_steps_per_s(direct, seconds))
         gym_rates.append(agent_steps_per_s(wrapped, seconds))
-    got = [d / statistics.mean(gym_rates[r : r + 2]) for r, d in enumerate(direct_rates)]
+    got = vs_neighbours(direct_rates, gym_rates)
     fs = SPEC.frame_skip
     rows = [{"env": SPEC.id, "gymnasium steps/s": f"{statistics.median(gym_rates):,.0f}",
              "direct steps/s": f"{statistics.median(direct_rates):,.0f}",

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, process_rate, save, steady_rate  # noqa: E402
+from _common import print_table, process_rate, save, steady_rate, vs_neighbours  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 JOB = ROOT / "jobs" / "pong.toml"
@@ -185,8 +185,7 @@ def main() -> None:
         raw.append(loops("raw", a.workers, seconds, a.smoke))
         if r < rounds:
             es.append(es_rate(a.workers, seconds, a.smoke))
-    vs_before = [e / statistics.mean(before[r : r + 2]) for r, e in enumerate(es)]
-    vs_raw = [e / statistics.mean(raw[r : r + 2]) for r, e in enumerate(es)]
+    vs_before, vs_raw = vs_neighbours(es, before), vs_neighbours(es, raw)
     rows = [{"env": "ALE/Pong-v5", "W": a.workers,
              "before steps/s": f"{statistics.median(before):,.0f}",
              "es steps/s": f"{statistics.median(es):,.0f}",

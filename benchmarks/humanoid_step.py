@@ -31,7 +31,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # a
 import numpy as np  # noqa: E402  (after the thread settings, which numpy reads on import)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save, spec_run_rows, steady_rate  # noqa: E402
+from _common import print_table, save, spec_run_rows, steady_rate, vs_neighbours  # noqa: E402
 
 JOB = Path(__file__).resolve().parents[1] / "jobs" / "beyond" / "humanoid.toml"
 ENV = "Humanoid-v5"
@@ -72,8 +72,7 @@ def _sandwich(measure, rounds: int) -> tuple[list[float], list[float], list[floa
         gym_runs.append(measure(False))
         if r < rounds:
             direct_runs.append(measure(True))
-    ratios = [d / statistics.mean(gym_runs[r : r + 2]) for r, d in enumerate(direct_runs)]
-    return gym_runs, direct_runs, ratios
+    return gym_runs, direct_runs, vs_neighbours(direct_runs, gym_runs)
 
 
 def main() -> None:

@@ -35,7 +35,14 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import es_run_rows, print_table, process_rate, save, steady_rate  # noqa: E402
+from _common import (  # noqa: E402
+    es_run_rows,
+    print_table,
+    process_rate,
+    save,
+    steady_rate,
+    vs_neighbours,
+)
 
 ENVS = ("Hopper-v5", "HalfCheetah-v5", "Walker2d-v5")
 SIGMA, POOL = 0.02, 64  # the jobs' σ; perturbed weight sets a ceiling process cycles through
@@ -165,7 +172,7 @@ def sandwich(env_id: str, workers: int, seconds: float, population: int,
 
 def ratios(ceilings: list[float], runs: list[list[dict]]) -> list[float]:
     """es steps/s over the mean of its two neighbouring ceiling runs, per round."""
-    return [steady_rate(rows) / statistics.mean(ceilings[r : r + 2]) for r, rows in enumerate(runs)]
+    return vs_neighbours([steady_rate(rows) for rows in runs], ceilings)
 
 
 def row(env_id: str, workers: int, seconds: float, population: int, rounds: int) -> dict:
