@@ -3,7 +3,11 @@ with 1 and 2 workers stops at the same iteration with the same θ, and is writte
 
 from __future__ import annotations
 
+import json
+
 import pytest
+
+from escli.numerics import cpu_model
 
 TINY = {"es.population": "4", "eval.every": "2", "eval.initial": "false",
         "eval.episodes": "1"}
@@ -28,11 +32,20 @@ def test_a_tiny_queue_stops_both_worker_counts_at_the_same_theta(mf, tmp_path):
     assert row["speed_up"] == pytest.approx(row["h1"] / row["h2"])
     lines = mf.section([row], level, (0,), tmp_path)
     assert lines[0] == "# Figure 1 at this machine's scale"
-    assert any(line.startswith("| 0 | 2 |") for line in lines)
+    assert row["cpu"] == cpu_model() and any(line.startswith(f"| 0 | {cpu_model()} | 2 |")
+                                             for line in lines)
     assert any("--workers 1" in line for line in lines) and any("--workers 2" in line
                                                                  for line in lines)
     mf.plot([row], level, tmp_path / "figure1.png")
     assert (tmp_path / "figure1.png").stat().st_size > 10_000
+
+    # the 1-worker run's history as if it had been made on another CPU model: no speed-up
+    history = mf.run_dir(1, 0, tmp_path) / "history.jsonl"
+    history.write_text(history.read_text().replace(json.dumps(cpu_model()), '"Other CPU"'))
+    (row,) = mf.measured(tmp_path, (0,), level)
+    assert row["cpu"] is None and "Other CPU" in row["made_on"][1]
+    text = "\n".join(mf.section([row], level, (0,), tmp_path))
+    assert "Seed 0: not compared" in text and "| median |" not in text
 
 
 def test_runs_that_differ_in_theta_are_refused(mf, tmp_path):
