@@ -72,10 +72,10 @@ def same_theta(a: Path, b: Path) -> bool:
             and ca.state.theta_d.tobytes() == cb.state.theta_d.tobytes())
 
 
-def one_cpu(run: Path) -> str | None:
-    """The CPU model every session of the run was computed on; None if more than one, or
+def one_cpu(made: runlog.MadeOn) -> str | None:
+    """The CPU model every session of a run was computed on; None if more than one, or
     one not recorded (a time made on two CPU models measures neither)."""
-    cpus = runlog.made_on(run).cpus
+    cpus = made.cpus
     return cpus[0] if len(cpus) == 1 and cpus[0] != "unrecorded" else None
 
 
@@ -92,10 +92,11 @@ def measured(out: Path = OUT, seeds=SEEDS, level: float = LEVEL) -> list[dict]:
             continue
         if not same_theta(runs[1], runs[2]):
             raise SystemExit(f"make_figure1.py: seed {seed}'s 1- and 2-worker runs differ in θ")
-        cpu = {one_cpu(r) for r in runs.values()}
+        made = {w: runlog.made_on(r) for w, r in runs.items()}
+        cpu = {one_cpu(m) for m in made.values()}
         if len(cpu) > 1 or None in cpu:
-            table.append({"seed": seed, "cpu": None, "made_on": {
-                w: str(runlog.made_on(r)) for w, r in runs.items()}})
+            table.append({"seed": seed, "cpu": None,
+                          "made_on": {w: str(m) for w, m in made.items()}})
             continue
         table.append({"seed": seed, "cpu": cpu.pop(), "iteration": found[1]["iteration"],
                       "timesteps": found[1]["timesteps"], "h1": found[1]["hours"],
