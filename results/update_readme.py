@@ -32,6 +32,7 @@ from escli.reporting import curve_stem, frame_skip_sets, load_run, paper
 from escli.reporting.runs import Run, find_runs
 from escli.reporting.tables import first_crossing
 from escli.runlog import made_on
+from escli.status import statuses
 from escli.words import listing, plural
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,6 +41,7 @@ REPORT = RESULTS / "report"
 README = ROOT / "README.md"
 RESULTS_MD = ROOT / "docs" / "results.md"
 HUMANOID_TUNING = ROOT / "docs" / "ablation-runs" / "humanoid"  # docs/make_humanoid.py's runs
+HUMANOID_SEEDS = RESULTS / "humanoid-beyond"  # `results/table1.py run --table humanoid`'s runs
 REACHING = "seeds reaching TRPO's final score"  # a table1_layout.csv column
 ORDER = ["HalfCheetah", "Hopper", "InvertedDoublePendulum", "InvertedPendulum", "Swimmer",
          "Walker2d"]  # the paper's Table 1 rows
@@ -237,14 +239,20 @@ def humanoid() -> list[str]:
     return ["", line + "".join(f" ![{s}](results/report/figures/{s}.gif)" for s in gifs)]
 
 
+def _make_humanoid():
+    """docs/make_humanoid.py, the tuning page's generator (its runs, measures and projection)."""
+    if str(ROOT / "docs") not in sys.path:
+        sys.path.insert(0, str(ROOT / "docs"))
+    import make_humanoid
+
+    return make_humanoid
+
+
 def humanoid_tuning(out: Path) -> list[str]:
     """Before any Humanoid seed is in the report: one line from docs/make_humanoid.py's tuning
     runs below `out`, the finished run whose final θ scores highest over 10 episodes, with its
     timesteps, training hours, CPU and projection; none if no run has finished."""
-    if str(ROOT / "docs") not in sys.path:
-        sys.path.insert(0, str(ROOT / "docs"))
-    import make_humanoid as mh
-
+    mh = _make_humanoid()
     scored = [(m["evaluate"], label, variant, budget, m) for label, variant, budget in mh.runs()
               if (m := mh.measures(mh.run_dir(label, out), budget))["status"] == "finished"
               and m["evaluate"] is not None]
@@ -258,7 +266,23 @@ def humanoid_tuning(out: Path) -> list[str]:
             f"({made_on(mh.run_dir(label, out))}), against the paper's 6,000"
             f"{mh.projected(m['curve'])}: "
             "[docs/ablations.md](docs/ablations.md#humanoid-v5-choosing-the-job), "
-            "![Humanoid tuning curves](docs/humanoid-tuning.png)"]
+            "![Humanoid tuning curves](docs/humanoid-tuning.png)" + humanoid_seeds(HUMANOID_SEEDS)]
+
+
+def humanoid_seeds(root: Path) -> str:
+    """Before any Humanoid seed is in the report: where the shipped seeds below `root` stand
+    (`es status`'s timesteps and last evaluation, and each one's projection), as sentences
+    that follow the tuning run's; "" where none has started."""
+    mh = _make_humanoid()
+    out = []
+    for i, s in enumerate(statuses(root) if root.is_dir() else []):
+        who = (f"Shipped seed {s.seed} (`python results/table1.py run --table humanoid`)" if i == 0
+               else f"Seed {s.seed}")
+        last = f"{s.last_eval:,.0f}" if s.last_eval is not None else "still to come"
+        out.append(f" {who} is at {s.timesteps / 1e6:.1f} M of {s.budget_timesteps / 1e6:g} M "
+                   f"timesteps, its last evaluation {last}"
+                   f"{mh.projected(mh.evaluations(Path(s.run_dir)))}.")
+    return "".join(out)
 
 
 T2 = ["game", "job", "seeds", "our score", "θ₀'s score", "eval episodes", "our training frames",

@@ -226,6 +226,25 @@ def test_before_any_humanoid_seed_the_readme_has_the_best_tuning_run(tmp_path, m
     assert update.render_readme(readme).count("\n") < 200
 
 
+def test_before_any_humanoid_seed_the_readme_says_where_the_shipped_seeds_stand(tmp_path,
+                                                                               monkeypatch):
+    """The tuning paragraph ends with each shipped seed's timesteps of its 5 M budget and last
+    evaluation (θ₀'s 100 where none followed), and its projection: seed 0's evaluations 100,
+    300, 400, 500 at 0-3 M climb 100 per M in their second half, reaching 6,000 at 58 M. No
+    shipped seed: nothing."""
+    update = _update_readme()
+    seeds = tmp_path / "humanoid-beyond"
+    humanoid_run(seeds, "humanoid", 0, 2, [(1_000_000, 100.0, 300.0), (2_000_000, 200.0, 400.0),
+                                           (3_000_000, 300.0, 500.0)], monkeypatch)
+    humanoid_run(seeds, "humanoid", 1, 2, [(500_000, 50.0, None)], monkeypatch)
+    assert update.humanoid_seeds(seeds) == (
+        " Shipped seed 0 (`python results/table1.py run --table humanoid`) is at 3.0 M of 5 M "
+        "timesteps, its last evaluation 500; a straight line through the second half of its "
+        "evaluations climbs 100 per million timesteps and would reach 6,000 at about 58 M "
+        "timesteps. Seed 1 is at 0.5 M of 5 M timesteps, its last evaluation 100.")
+    assert update.humanoid_seeds(tmp_path / "no-seeds") == ""
+
+
 def test_the_projection_is_a_line_through_the_second_half(monkeypatch):
     """Evaluations 0, 100, 200, 300 at 0-3 M timesteps: the second half climbs 100 per M and
     reaches 6,000 at 60 M; a flat or falling half gives none."""
