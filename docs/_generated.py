@@ -1,7 +1,8 @@
-"""What docs/make_ablations.py, docs/make_humanoid.py, docs/make_hopper.py and
-docs/make_pong_tuning.py share: training and evaluating their runs, reading their progress and
-figures, the lines and cells their sections have in common, writing a generated page with its
-hand-written reading appended, and their `run|write` command line."""
+"""What docs/make_ablations.py, docs/make_humanoid.py, docs/make_hopper.py (with
+make_walker2d.py, its second queue) and docs/make_pong_tuning.py share: training and evaluating
+their runs, reading their progress and figures, the lines and cells their sections have in
+common, writing a generated page with its hand-written reading appended, and their `run|write`
+command line."""
 
 from __future__ import annotations
 

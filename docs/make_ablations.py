@@ -5,7 +5,8 @@ alternative, made by `es` itself, written up into docs/ablations.md.
                                            # through `es sweep`'s run loop (escli.sweep.advance)
     python docs/make_ablations.py write    # docs/ablations.md from the recorded runs, with
                                            # docs/make_humanoid.py's section, then
-                                           # docs/make_hopper.py's, at its end
+                                           # docs/make_hopper.py's and
+                                           # docs/make_walker2d.py's, at its end
 
 The base configuration is the reference code's behaviour (openai/evolution-strategies-starter):
 independent reset seeds for the two members of a pair, the environment's own episode limit,
@@ -27,6 +28,7 @@ from _generated import advance, evaluate_final, finished, main, rows, train_comm
 from make_hopper import section as hopper_section
 from make_humanoid import plot as humanoid_plot
 from make_humanoid import section as humanoid_section
+from make_walker2d import WALKER2D
 
 from escli import rundir
 from escli.reporting import paper
@@ -213,7 +215,7 @@ def write() -> Path:
     humanoid_plot()
     return write_page("ablations", lines,
                       shift_section() + population_section() + humanoid_section()
-                      + hopper_section())
+                      + hopper_section() + hopper_section(WALKER2D))
 
 
 def shift_measures(path: Path, env_id: str) -> dict:

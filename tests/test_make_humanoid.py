@@ -33,27 +33,31 @@ def test_every_variant_is_a_valid_spec(mh):
     assert load_spec(ROOT / "jobs" / "humanoid.toml", ["policy.hidden=[]"]).policy.hidden == []
 
 
-@pytest.mark.parametrize("script", ["make_humanoid", "make_hopper"])
-def test_write_prints_the_section_and_make_ablations_appends_both(script, monkeypatch):
+@pytest.mark.parametrize("script", ["make_humanoid", "make_hopper", "make_walker2d"])
+def test_write_prints_the_section_and_make_ablations_appends_each(script, monkeypatch):
     """Each queue's `write` prints its section and leaves docs/ablations.md as it is; the
-    page that make_ablations writes ends with the Humanoid section, then the Hopper one."""
+    page that make_ablations writes ends with the Humanoid section, then the Hopper one, then
+    Walker2d's."""
     monkeypatch.syspath_prepend(str(ROOT / "docs"))
     import make_ablations
     import make_hopper
     import make_humanoid
+    import make_walker2d
 
     page = (ROOT / "docs" / "ablations.md").read_bytes()
     out = subprocess.run([sys.executable, f"docs/{script}.py", "write"], cwd=ROOT,
                          capture_output=True, text=True, check=True).stdout
-    queue = {"make_humanoid": make_humanoid, "make_hopper": make_hopper}[script]
-    assert out == "\n".join(queue.section()) + "\n"
+    section = {"make_humanoid": make_humanoid.section, "make_hopper": make_hopper.section,
+               "make_walker2d": lambda: make_hopper.section(make_walker2d.WALKER2D)}[script]
+    assert out == "\n".join(section()) + "\n"
     assert (ROOT / "docs" / "ablations.md").read_bytes() == page  # printed, not written
     pages, plots = [], []
     monkeypatch.setattr(make_ablations, "write_page", lambda *a: pages.append(a))
     monkeypatch.setattr(make_ablations, "humanoid_plot", lambda: plots.append(1))
     make_ablations.write()
     assert plots == [1]  # the page comes with its Humanoid figure
-    tail = [*make_humanoid.section(), *make_hopper.section()]
+    tail = [*make_humanoid.section(), *make_hopper.section(),
+            *make_hopper.section(make_walker2d.WALKER2D)]
     assert pages[0][0] == "ablations" and pages[0][2][-len(tail):] == tail
 
 
