@@ -4,8 +4,8 @@ module is the queue (`Plateau`, `run_all`, `section`) and Hopper's instance of i
 docs/make_walker2d.py is Walker2d's.
 
     python docs/make_hopper.py run     # trains (or resumes, exactly) every missing run through
-                                       # `es sweep`'s run loop: seed 100 of every variant in the
-                                       # order of VARIANTS, then seed 101, then 102 (a stopped
+                                       # `es sweep`'s run loop: seed 100 of every variant, in the
+                                       # queue's order, then seed 101, then 102 (a stopped
                                        # queue leaves matched sets), each then scored by `es
                                        # evaluate --episodes 10`
     python docs/make_hopper.py write   # prints the section; `python docs/make_ablations.py
