@@ -142,24 +142,43 @@ def test_sigterm_checkpoints_and_exits_143(tmp_path):
     assert ck.state.iteration == int(last_row.split(",")[0]) >= 4
 
 
+def wait_for_newest_checkpoint(p: subprocess.Popen, run: Path, timeout=120) -> int:
+    """Read `p`'s iteration lines until a checkpoint after iteration 0 is on disk; its iteration."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        line = p.stdout.readline()
+        assert line or p.poll() is None, f"es train ended early: {p.stderr.read()}"
+        if line.startswith("iter "):
+            store = CheckpointStore(run / "checkpoints", 3)
+            newest = store.latest().state.iteration if store.periodic() else 0
+            if newest > 0:
+                return newest
+    raise AssertionError("no checkpoint after iteration 0")
+
+
 def test_a_sigkilled_master_loses_at_most_the_iteration_in_flight(tmp_path):
     """`es train` itself killed (SIGKILL: a power cut, the end of a session): with no periodic
-    checkpoint due after iteration 0 (`every = 1000`), the newest state was still written
-    after the iterations it completed, so `es resume` recomputes only what was in flight and
-    gives the uninterrupted run's θ."""
-    job = job_file(tmp_path, iterations=12)
+    checkpoint due after iteration 0 (`every = 1000`), the newest state is still written between
+    them, so `es resume` recomputes only what came after it and gives the uninterrupted run's θ.
+
+    When it is written depends on the disk (once the time since the last write is
+    NEWEST_STATE_RATIO times that write's cost), so the test kills once one is on disk, not at
+    a fixed iteration, and resumes to two iterations past it."""
+    job = job_file(tmp_path, iterations=100_000)
     job.write_text(job.read_text().replace("[checkpoint]\nevery = 3", "[checkpoint]\nevery = 1000"))
     p = launch(job, tmp_path / "out")
-    wait_for_line(p, "iter 6 ")
+    run = tmp_path / "out" / "robust" / "seed-0"
+    seen = wait_for_newest_checkpoint(p, run)
     p.kill()
     p.communicate(timeout=60)
-    run = tmp_path / "out" / "robust" / "seed-0"
     newest = CheckpointStore(run / "checkpoints", 3).latest().state.iteration
-    assert newest > 0  # not the iteration-0 checkpoint, the only periodic one
-    r = subprocess.run([*ES, "resume", run, "--quiet"], capture_output=True, text=True,
+    assert 0 < seen <= newest < 1000  # a newest-state checkpoint, not a periodic one
+    target = newest + 2
+    r = subprocess.run([*ES, "resume", run, "--iterations", str(target), "--quiet"],
+                       capture_output=True, text=True,
                        env={**os.environ, "PYTHONPATH": str(HERE)})
     assert r.returncode == 0, r.stderr
-    assert latest_theta(run).tobytes() == undisturbed_theta(tmp_path, iterations=12).tobytes()
+    assert latest_theta(run).tobytes() == undisturbed_theta(tmp_path, iterations=target).tobytes()
 
 
 def test_second_ctrl_c_exits_at_once_and_damages_nothing(tmp_path):
