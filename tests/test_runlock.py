@@ -84,11 +84,13 @@ def test_a_lock_left_by_a_killed_train_is_taken_over(tmp_path):
     p.kill()  # SIGKILL: no handler runs, the lock file still names the dead process
     p.wait(timeout=30)
     assert f'"pid": {p.pid}' in (run / ".lock").read_text()
-    r = es("resume", run, "--iterations", "8", "--quiet")
+    # past the newest checkpoint, which the disk's speed decides (training.NEWEST_STATE_RATIO)
+    target = max(8, CheckpointStore(run / "checkpoints", 3).latest().state.iteration + 2)
+    r = es("resume", run, "--iterations", target, "--quiet")
     assert r.returncode == 0, r.stderr
     assert f"took over the lock of a writer that is gone (pid {p.pid} on " in r.stderr
     rows = final(run)[1]
-    assert [int(x["iteration"]) for x in rows] == list(range(9))
+    assert [int(x["iteration"]) for x in rows] == list(range(target + 1))
 
 
 def test_train_seeds_refuses_when_one_seed_directory_is_locked(tmp_path):

@@ -11,6 +11,7 @@ from conftest import ES as ES_CMD
 from test_robustness import job_file, launch, wait_for_line
 from test_runlock import es
 
+from escli.checkpoint import CheckpointStore
 from escli.runlog import ProgressLog
 
 pytest.importorskip("tensorboardX", reason="the tensorboard extra is not installed")
@@ -51,13 +52,15 @@ def test_events_are_progress_csv_and_a_resume_repeats_no_step(tmp_path):
     job = job_file(tmp_path, iterations=10_000, extra="[log]\ntensorboard = true")
     p = launch(job, tmp_path / "out")
     run = tmp_path / "out" / "robust" / "seed-0"
-    wait_for_line(p, "iter 7 ")  # checkpoints every 3: rows 7+ are recomputed on resume
+    wait_for_line(p, "iter 7 ")  # the rows after the newest checkpoint are recomputed on resume
     p.kill()
     p.wait(timeout=30)
     before = read_events(run / "tensorboard")
     assert {t for t, _, _ in before} >= {"population/return_mean", "eval/return_mean",
                                          "theta/norm", "update/norm", "speed/steps_per_s"}
-    r = es("resume", run, "--iterations", "12", "--quiet")
+    # past the newest checkpoint, which the disk's speed decides (training.NEWEST_STATE_RATIO)
+    target = max(12, CheckpointStore(run / "checkpoints", 3).latest().state.iteration + 2)
+    r = es("resume", run, "--iterations", target, "--quiet")
     assert r.returncode == 0, r.stderr
     events = read_events(run / "tensorboard")
     tags_steps = [(t, s) for t, s, _ in events]
@@ -66,7 +69,7 @@ def test_events_are_progress_csv_and_a_resume_repeats_no_step(tmp_path):
     assert [(t, s) for t, s, _ in got] == [(t, s) for t, s, _ in want]
     np.testing.assert_allclose([v for *_, v in got], [v for *_, v in want], rtol=1e-6)
     steps = sorted({s for t, s, _ in events if t == "theta/norm"})
-    assert len(steps) == 13  # rows 0-12: θ₀'s evaluation row and 12 updates
+    assert len(steps) == target + 1  # θ₀'s evaluation row and `target` updates
 
 
 def test_without_tensorboardx_the_flag_names_the_extra(tmp_path):
