@@ -142,6 +142,12 @@ def test_sigterm_checkpoints_and_exits_143(tmp_path):
     assert ck.state.iteration == int(last_row.split(",")[0]) >= 4
 
 
+def past_newest(run: Path, at_least: int) -> int:
+    """A resume target past the newest checkpoint, which the disk's speed placed
+    (training.NEWEST_STATE_RATIO): at least `at_least`, two iterations past it."""
+    return max(at_least, CheckpointStore(run / "checkpoints", 3).latest().state.iteration + 2)
+
+
 def wait_for_newest_checkpoint(p: subprocess.Popen, run: Path, timeout=120) -> int:
     """Read `p`'s iteration lines until a checkpoint after iteration 0 is on disk; its iteration."""
     deadline = time.time() + timeout

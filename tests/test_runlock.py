@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import ES, RecordingReporter, latest_theta, small_spec
-from test_robustness import job_file, launch, wait_for_line
+from test_robustness import job_file, launch, past_newest, wait_for_line
 from test_train import final
 
 from escli import checkpoint, runlog
@@ -84,8 +84,7 @@ def test_a_lock_left_by_a_killed_train_is_taken_over(tmp_path):
     p.kill()  # SIGKILL: no handler runs, the lock file still names the dead process
     p.wait(timeout=30)
     assert f'"pid": {p.pid}' in (run / ".lock").read_text()
-    # past the newest checkpoint, which the disk's speed decides (training.NEWEST_STATE_RATIO)
-    target = max(8, CheckpointStore(run / "checkpoints", 3).latest().state.iteration + 2)
+    target = past_newest(run, 8)
     r = es("resume", run, "--iterations", target, "--quiet")
     assert r.returncode == 0, r.stderr
     assert f"took over the lock of a writer that is gone (pid {p.pid} on " in r.stderr

@@ -8,10 +8,9 @@ import subprocess
 import numpy as np
 import pytest
 from conftest import ES as ES_CMD
-from test_robustness import job_file, launch, wait_for_line
+from test_robustness import job_file, launch, past_newest, wait_for_line
 from test_runlock import es
 
-from escli.checkpoint import CheckpointStore
 from escli.runlog import ProgressLog
 
 pytest.importorskip("tensorboardX", reason="the tensorboard extra is not installed")
@@ -58,8 +57,7 @@ def test_events_are_progress_csv_and_a_resume_repeats_no_step(tmp_path):
     before = read_events(run / "tensorboard")
     assert {t for t, _, _ in before} >= {"population/return_mean", "eval/return_mean",
                                          "theta/norm", "update/norm", "speed/steps_per_s"}
-    # past the newest checkpoint, which the disk's speed decides (training.NEWEST_STATE_RATIO)
-    target = max(12, CheckpointStore(run / "checkpoints", 3).latest().state.iteration + 2)
+    target = past_newest(run, 12)
     r = es("resume", run, "--iterations", target, "--quiet")
     assert r.returncode == 0, r.stderr
     events = read_events(run / "tensorboard")
