@@ -13,8 +13,9 @@ once its budget is spent (again if it trained on since). Safe to interrupt and r
 
 `--table beyond` runs the second Table 1 instead (es beyond the paper): jobs/beyond/hopper.toml
 and jobs/beyond/walker2d.toml, seeds 0-5 each, alternating so both rows grow together;
-`--table humanoid` the Humanoid seeds (issue 40): jobs/beyond/humanoid.toml, seeds 0-2, then
-3-5, each until its first evaluation at or above 6,000 (`budget.eval_return`) or its budget;
+`--table humanoid` the Humanoid seeds (issue 40): jobs/beyond/humanoid.toml, seeds 0-2, each
+until its first evaluation at or above 6,000 (`budget.eval_return`) or its budget, and
+`--table humanoid-more` its seeds 3-5 as time allows (docs/make_figure1.py's runs go between);
 `--table faithful` (the default) the plan above.
 """
 
@@ -40,7 +41,8 @@ ORDER += [(job, seed) for seeds in (range(3), range(3, 6)) for seed in seeds
           for job in ("hopper", "walker2d")]
 BEYOND = [(f"beyond/{job}", seed) for seed in range(6) for job in ("hopper", "walker2d")]
 HUMANOID = [("beyond/humanoid", seed) for seed in range(6)]
-TABLES = {"faithful": ORDER, "beyond": BEYOND, "humanoid": HUMANOID}
+TABLES = {"faithful": ORDER, "beyond": BEYOND, "humanoid": HUMANOID[:3],
+          "humanoid-more": HUMANOID[3:]}
 TABLE2 = ("pong", 0)  # results/table2.py's run (its own budget), shown by `status` too
 GAMES = [(f"atari/{game}", 0) for game in ("beam_rider", "breakout", "enduro", "qbert",
                                            "seaquest", "space_invaders", "pong")]  # table2.py
