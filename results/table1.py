@@ -79,17 +79,21 @@ def run_all(out: Path, table: str = "faithful") -> None:
 
 def advance(job: str, seed: int, out: Path, timesteps: int | None = None) -> Path:
     """Train `jobs/<job>.toml` with `seed` into `out` (`timesteps`: a budget other than the
-    job's), or resume it, until its budget is spent; then `es evaluate` it once."""
+    job's), or resume it, until its budget is spent; then `es evaluate` it once. A run whose
+    recorded budget is below the job file's (the budget raised there after a measurement) is
+    continued to it with `es resume --timesteps`, exactly."""
     run = run_dir(job, seed, out)
     log = run.with_name(f"{run.name}.log")
-    budget = [] if timesteps is None else ["--timesteps", str(timesteps)]
     if not rundir.job_file(run).is_file():
+        budget = [] if timesteps is None else ["--timesteps", str(timesteps)]
         args = [ES, "train", f"jobs/{job}.toml", "--seed", str(seed), "--out", str(out),
                 "--quiet", *budget]
     else:
-        job_budget = progress(run)[1]  # a run is done when its budget, or eval_return, is met
-        more = (run_status(run).state != "finished"
-                or timesteps not in (None, job_budget))  # or a new budget
+        run_budget = progress(run)[1]  # a run is done when its budget, or eval_return, is met
+        if timesteps is None:  # the job file's budget, where it was raised since
+            timesteps = max(run_budget, load_spec(ROOT / "jobs" / f"{job}.toml").budget.timesteps)
+        more = run_status(run).state != "finished" or timesteps != run_budget  # or a new budget
+        budget = [] if timesteps == run_budget else ["--timesteps", str(timesteps)]
         args = [ES, "resume", str(run), "--quiet", *budget] if more else None
     if args is not None:
         print(" ".join(["es", *args[1:]]), flush=True)
