@@ -60,7 +60,7 @@ def test_table1_jobs_share_one_set_of_hyperparameters_and_the_budget_rule():
 # the second Table 1's keys past the faithful job's, each measured (the jobs' headers)
 BEYOND = {"hopper": {"es.reward_shift": 1.0, "policy.action": "continuous",
                      "budget.timesteps": 25_000_000},
-          "walker2d": {"es.reward_shift": 1.0, "budget.timesteps": 12_500_000}}
+          "walker2d": {"es.reward_shift": 1.0, "budget.timesteps": 25_000_000}}
 
 
 @pytest.mark.parametrize("name", BEYOND)
