@@ -32,7 +32,11 @@ from escli.spec import load_spec
 sys.path.insert(0, str(DOCS.parent / "benchmarks"))
 from cluster_costs import recorded_cost  # noqa: E402
 
-JOB, SEEDS, WORKERS, LEVEL = "beyond/humanoid", (0, 1, 2), (2, 1), 1_000
+# LEVEL: a seed's two runs must both be made on one CPU model, and sessions land on Intel or AMD
+# by chance, so the six runs must fit one session. Shipped seed 0 (2 workers, direct stepping,
+# AMD EPYC) first evaluated at or above 600 at 3.4 M timesteps and 1,000 at 23.4 M: 1,000 would
+# cost about 2.7 h a seed with 1 worker and 2, 600 about 25 minutes. Chosen before seeds 1-2 ran.
+JOB, SEEDS, WORKERS, LEVEL = "beyond/humanoid", (0, 1, 2), (2, 1), 600
 BASE = load_spec(DOCS.parent / "jobs" / f"{JOB}.toml")
 OUT = DOCS / "figure1-runs"
 PAGE = DOCS / "figure1.md"
