@@ -21,12 +21,14 @@ import statistics
 import sys
 from pathlib import Path
 
-from _generated import DOCS, KEEP, advance, main, rows, shown, train_command
+from _generated import DOCS, KEEP, advance, fork, main, rows, shown, train_command
 
+import escli
 from escli import rundir, runlog
 from escli.checkpoint import CheckpointStore
 from escli.numerics import cpu_model
 from escli.reporting import paper
+from escli.runlog import SilentReporter
 from escli.spec import load_spec
 
 sys.path.insert(0, str(DOCS.parent / "benchmarks"))
@@ -53,10 +55,44 @@ def sets(level: float, extra: dict[str, str] | None = None) -> dict[str, str]:
 def run_all(out: Path = OUT, seeds=SEEDS, level: float = LEVEL,
             extra: dict[str, str] | None = None) -> None:
     """Each seed with each worker count of WORKERS, in turn, to its first evaluation at or
-    above `level` (`extra`: more --set items, for a test's tiny job)."""
+    above `level`, then its side-by-side check (`extra`: more --set items, for a test's tiny
+    job)."""
     for seed in seeds:
         for w in WORKERS:
             advance(JOB, seed, out / f"w{w}", sets(level, extra), BASE.budget.timesteps, w)
+        run_check(seed, out)
+
+
+CHECK = 10  # updates of each seed's side-by-side check
+
+
+def check_dir(workers: int, seed: int, out: Path = OUT) -> Path:
+    return run_dir(workers, seed, out / "check")
+
+
+def run_check(seed: int, out: Path = OUT, updates: int = CHECK) -> None:
+    """A seed's two runs, each copied where it stopped (`check_dir`) and continued `updates`
+    more updates in a fresh process, in the opposite order: 1 worker first. The level runs
+    always go 2 workers first, so a drift in this shared machine's speed over a session turns
+    into their speed-up; the check's order turns it the other way, and the two estimates
+    bracket it."""
+    for w in reversed(WORKERS):
+        src, dst = run_dir(w, seed, out), check_dir(w, seed, out)
+        fork(src, dst)
+        target = int(rows(src)[-1]["iteration"]) + updates
+        if int(rows(dst)[-1]["iteration"]) < target:
+            print(f"{shown(dst)}: resume to update {target}", flush=True)
+            escli.resume(dst, iterations=target, workers=w,
+                         overrides=["budget.eval_return=1e9"], reporter=SilentReporter())
+
+
+def check_hours(seed: int, workers: int, out: Path = OUT) -> float | None:
+    """The wall-clock hours of the check's updates (their progress rows' time_s after the
+    copied run's last), None until it has them all."""
+    src, dst = rows(run_dir(workers, seed, out)), rows(check_dir(workers, seed, out))
+    if len(dst) < len(src) + CHECK:
+        return None
+    return (float(dst[len(src) - 1 + CHECK]["time_s"]) - float(src[-1]["time_s"])) / 3600
 
 
 def crossing(run: Path, level: float) -> dict | None:
@@ -102,10 +138,24 @@ def measured(out: Path = OUT, seeds=SEEDS, level: float = LEVEL) -> list[dict]:
             table.append({"seed": seed, "cpu": None,
                           "made_on": {w: str(m) for w, m in made.items()}})
             continue
+        check = {w: check_hours(seed, w, out) for w in WORKERS}
         table.append({"seed": seed, "cpu": cpu.pop(), "iteration": found[1]["iteration"],
                       "timesteps": found[1]["timesteps"], "h1": found[1]["hours"],
-                      "h2": found[2]["hours"], "speed_up": found[1]["hours"] / found[2]["hours"]})
+                      "h2": found[2]["hours"], "speed_up": found[1]["hours"] / found[2]["hours"],
+                      "check": check[1] / check[2] if all(check.values()) else None})
     return table
+
+
+def duration(hours: float) -> str:
+    """Hours as a page says them: hours from one hour up, then minutes, then seconds."""
+    if hours >= 1:
+        return f"{hours:.2f} h"
+    return f"{hours * 60:.1f} minutes" if hours * 60 >= 1 else f"{hours * 3600:.1f} s"
+
+
+def per_worker(row: dict, workers: int) -> float:
+    """A measured row's timesteps per second per worker with `workers` workers."""
+    return row["timesteps"] / (row[f"h{workers}"] * 3600) / workers
 
 
 def dim() -> int:
@@ -118,6 +168,24 @@ def dim() -> int:
         return make_policy(BASE.policy, env.observation_space, env.action_space).num_params
     finally:
         env.close()
+
+
+SHIPPED = DOCS.parent / "results" / "humanoid-beyond" / "seed-0"  # the job's shipped seed 0
+
+
+def why_level(level: float, shipped: Path = SHIPPED) -> list[str]:
+    """Why the level is far below the paper's 6,000: a seed's two runs must be made on one CPU
+    model, so in one session (sessions land on Intel or AMD by chance); the shipped seed 0's
+    timesteps to the level and to 1,000 say what a higher level would cost."""
+    at = {lv: crossing(shipped, lv) for lv in (level, 1_000)}
+    if not all(at.values()):
+        return []
+    return [f"Why {level:,.0f}: a seed's two runs must be made on one CPU model, so within one "
+            "session, and the sessions here land on an Intel or an AMD machine by chance. The "
+            f"shipped seed 0 (`{shown(shipped)}`) first evaluated at or above {level:,.0f} at "
+            f"{at[level]['timesteps'] / 1e6:.1f} M timesteps and at or above 1,000 at "
+            f"{at[1_000]['timesteps'] / 1e6:.1f} M, "
+            f"{at[1_000]['timesteps'] / at[level]['timesteps']:.1f} times as many."]
 
 
 def section(table: list[dict], level: float = LEVEL, seeds=SEEDS, out: Path = OUT) -> list[str]:
@@ -136,7 +204,7 @@ def section(table: list[dict], level: float = LEVEL, seeds=SEEDS, out: Path = OU
         f"{', '.join(map(str, seeds))} of `jobs/{JOB}.toml`. A seed's two runs compute the "
         "same θ (checked: the same iterations and θ, bit for bit), so the ratio of their "
         "times is the speed-up on identical work, where both were made on one CPU model (the "
-        "table's CPU, from each run's history.jsonl).", "",
+        "table's CPU, from each run's history.jsonl).", "", *why_level(level), "",
         "```sh",
     ]
     for seed in seeds:
@@ -144,21 +212,39 @@ def section(table: list[dict], level: float = LEVEL, seeds=SEEDS, out: Path = OU
             lines.append(train_command(JOB, seed, BASE.budget.timesteps, out / f"w{w}",
                                        sets(level), w))
     lines += ["```", "",
-              "| seed | CPU | iteration | timesteps | 1 worker (h) | 2 workers (h) | speed-up |",
-              "|---|---|---|---|---|---|---|"]
+              "| seed | CPU | iteration | timesteps | 1 worker (h) | 2 workers (h) | speed-up | "
+              "timesteps/s per worker, 1 worker | timesteps/s per worker, 2 workers | "
+              f"check: speed-up over {CHECK} more updates, 1 worker first |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in table:
+        check = "—" if r["check"] is None else f"{r['check']:.2f}"
         lines.append(f"| {r['seed']} | {r['cpu']} | {r['iteration']} | {r['timesteps']:,} | "
-                     f"{r['h1']:.2f} | {r['h2']:.2f} | {r['speed_up']:.2f} |")
+                     f"{r['h1']:.3f} | {r['h2']:.3f} | {r['speed_up']:.2f} | "
+                     f"{per_worker(r, 1):,.0f} | {per_worker(r, 2):,.0f} | {check} |")
     if table:
         med = {k: statistics.median(r[k] for r in table) for k in ("h1", "h2", "speed_up")}
+        checks = [r["check"] for r in table if r["check"] is not None]
+        med_check = f"{statistics.median(checks):.2f}" if checks else "—"
         lines.append(f"| median | {' / '.join(sorted({r['cpu'] for r in table}))} | — | — | "
-                     f"{med['h1']:.2f} | {med['h2']:.2f} | {med['speed_up']:.2f} |")
+                     f"{med['h1']:.3f} | {med['h2']:.3f} | {med['speed_up']:.2f} | — | — | "
+                     f"{med_check} |")
+        lines += ["", "Timesteps/s per worker: the run's timesteps to the level over its hours "
+                  "and workers, evaluations and the master's work included. The check: both "
+                  f"runs copied where they stopped (`{shown(out)}/check/`) and continued "
+                  f"{CHECK} more updates in fresh processes, 1 worker first, the opposite of "
+                  "the level runs' order (`python docs/make_figure1.py run` does it after each "
+                  "seed's two runs). This machine is a shared virtual machine whose speed "
+                  "drifts over a session; a drift between a seed's 2-worker run and its later "
+                  "1-worker run enters the speed-up, and the check's order moves it the other "
+                  "way. Two workers cannot do the same work more than twice as fast as one on two "
+                  "cores, so a speed-up above 2 measures such a drift."]
         at = {w: med["h1"] * model.speed_up(1) / model.speed_up(w) for w in (18, 1_440)}
         lines += ["", f"The model gives 2 workers a speed-up of "
                   f"{model.speed_up(2) / model.speed_up(1):.2f} (measured: "
-                  f"{med['speed_up']:.2f}). Through the 1-worker median it projects "
-                  f"{at[18]:.2f} h to {level:,.0f} on 18 cores and {at[1_440] * 60:.1f} minutes "
-                  "on 1,440, where the population would grow to one pair per worker."]
+                  f"{med['speed_up']:.2f} to the level, {med_check} in the check). Through the "
+                  f"1-worker median it projects {duration(at[18])} to {level:,.0f} on 18 cores "
+                  f"and {duration(at[1_440])} on 1,440, where the population would grow to one "
+                  "pair per worker."]
     for r in mixed:
         lines += ["", f"Seed {r['seed']}: not compared, its runs were made on different or "
                   f"several CPU models (1 worker: {r['made_on'][1]}; 2 workers: "
@@ -178,6 +264,51 @@ def section(table: list[dict], level: float = LEVEL, seeds=SEEDS, out: Path = OU
         "in slope, not in height.",
     ]
     return lines
+
+
+CLUSTER_PAIRS, CLUSTER_CORES = 5_000, 1_440  # the reference's Humanoid iteration, the paper's cluster
+
+
+def cluster_example(table: list[dict], level: float = LEVEL) -> list[str]:
+    """docs/cluster.md's worked example (its generated block, written by
+    results/update_readme.py): the cost model's iteration of this job at the paper's scale,
+    and beside it what `measured` found on this machine (`table`), where it found anything."""
+    d = dim()
+    model = recorded_cost(CLUSTER_PAIRS, d)
+    p = model.parts(CLUSTER_CORES)
+    share = {a: model.row(CLUSTER_CORES)[k] for a, k in
+             ((False, "inside rollouts"), (True, "inside rollouts, node aggregators"))}
+    lines = [
+        f"`jobs/{JOB}.toml` is the measured Humanoid job ({BASE.name}: a linear policy of "
+        f"{d:,} parameters, {BASE.es.population} pairs an iteration, chosen in "
+        "[ablations.md](ablations.md#humanoid-v5-choosing-the-job)). For the reference code's "
+        f"{CLUSTER_PAIRS:,} pairs per iteration on {CLUSTER_CORES:,} workers, the cost model of "
+        "[scaling.md](scaling.md) (measured costs from this machine, `python "
+        "benchmarks/cluster_costs.py`) predicts about "
+        f"{p['rollouts']:.1f} s of rollouts per iteration, {p['update'] * 1e3:.0f} ms for the "
+        f"update, and {share[False]} of an iteration inside rollouts without aggregators, "
+        f"{share[True]} with `workers.aggregate = true`: a speed-up of about "
+        f"{model.speed_up(CLUSTER_CORES):,.0f} over one worker, "
+        f"{model.speed_up(CLUSTER_CORES, aggregate=True):,.0f} with aggregators.",
+    ]
+    done = [r for r in table if r["cpu"] is not None]
+    if done:
+        med = statistics.median(r["speed_up"] for r in done)
+        checks = [r["check"] for r in done if r.get("check") is not None]
+        check = (f" ({statistics.median(checks):.2f} over {CHECK} more updates in the other "
+                 "order, the check for this shared machine's drift)") if checks else ""
+        cpus = " / ".join(sorted({r["cpu"] for r in done}))
+        lines.append(
+            f"Measured on this machine ([figure1.md](figure1.md)): 2 workers against 1 reach "
+            f"a return of {level:,.0f} {med:.2f} times as fast{check}, the median over seeds "
+            f"{', '.join(str(r['seed']) for r in done)} ({cpus}), where the model says "
+            f"{model.speed_up(2):.2f}.")
+    lines.append(
+        "The paper reports Humanoid at a score of 6,000 in about 10 minutes on 1,440 cores. For "
+        f"its pairs, set `es.population = {CLUSTER_PAIRS}`; the job's {BASE.es.population} are "
+        "sized for a small machine, and its step size (`es.learning_rate`) was measured only "
+        "there.")
+    return [" ".join(lines)]
 
 
 def plot(table: list[dict], level: float = LEVEL, path: Path = DOCS / "figure1.png") -> None:
@@ -206,7 +337,7 @@ def plot(table: list[dict], level: float = LEVEL, path: Path = DOCS / "figure1.p
     ax.set(xscale="log", yscale="log", xlabel="CPU cores (workers)", ylabel="hours",
            title=f"Humanoid-v5: wall-clock time to a score ({BASE.name})")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -15,6 +15,10 @@ detail of every run the report holds (the runs its `*_runs.csv` list, so the pag
 the report, never ahead of it), read from the run directories themselves: each seed's final
 evaluation and first crossing of every TRPO level, each Atari run's cost and curve in tenths,
 Figure 2's runs, and the figures. Nothing in a block is typed by hand.
+
+docs/cluster.md, between `<!-- results:cluster-humanoid:start -->` and its end: the worked
+example, the measured Humanoid job in the cost model at the paper's scale and Figure 1's measured
+speed-up (docs/make_figure1.py).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from escli.reporting import curve_stem, frame_skip_sets, load_run, paper
+from escli.reporting.figures import HUMANOID_FIGURE
 from escli.reporting.runs import Run, find_runs
 from escli.reporting.tables import first_crossing
 from escli.runlog import made_on
@@ -40,6 +45,7 @@ RESULTS = ROOT / "results"
 REPORT = RESULTS / "report"
 README = ROOT / "README.md"
 RESULTS_MD = ROOT / "docs" / "results.md"
+CLUSTER_MD = ROOT / "docs" / "cluster.md"
 HUMANOID_TUNING = ROOT / "docs" / "ablation-runs" / "humanoid"  # docs/make_humanoid.py's runs
 HUMANOID_SEEDS = RESULTS / "humanoid-beyond"  # `results/table1.py run --table humanoid`'s runs
 REACHING = "seeds reaching TRPO's final score"  # a table1_layout.csv column
@@ -221,31 +227,47 @@ FIGURE1 = ROOT / "docs" / "figure1.md"  # docs/make_figure1.py's page, once writ
 
 def humanoid() -> list[str]:
     """Humanoid's time to 6,000 against the paper's: humanoid.md's generated sentence of each
-    Humanoid job (seeds that reached it, the median's core-hours), where the report has one;
-    then the link to the measured Figure 1 (docs/figure1.md) and each Humanoid job's GIF
-    (`es report --videos`), where they exist. One paragraph, one line."""
+    Humanoid job (seeds that reached it, the median's core-hours), where the report has one,
+    with its time-to-score figure; then the link to the measured Figure 1 (docs/figure1.md)
+    and each Humanoid job's GIF (`es report --videos`), where they exist. One paragraph, one
+    line."""
     path = REPORT / "humanoid.md"
     sentences = [line for line in path.read_text(encoding="utf-8").splitlines()
                  if line.startswith(HUMANOID_SUMMARY)] if path.is_file() else []
+    figure1 = (" The paper's Figure 1 at this machine's scale, 1 worker against 2: "
+               "[docs/figure1.md](docs/figure1.md).") if FIGURE1.is_file() else ""
     if not sentences:
-        return humanoid_tuning(HUMANOID_TUNING)
+        tuning = humanoid_tuning(HUMANOID_TUNING)
+        return [*tuning[:-1], tuning[-1] + figure1] if tuning else []
     line = " ".join(sentences) + " From [results/report/humanoid.md](results/report/humanoid.md)."
-    if FIGURE1.is_file():
-        line += (" The paper's Figure 1 at this machine's scale, 1 worker against 2: "
-                 "[docs/figure1.md](docs/figure1.md).")
+    if (REPORT / "figures" / f"{HUMANOID_FIGURE}.png").is_file():
+        line += f" ![Humanoid time to a score](results/report/figures/{HUMANOID_FIGURE}.png)"
+    line += figure1
     stems = [curve_stem(r["job"], paper.HUMANOID_ID) for r in _rows("humanoid.csv")
              if r["job"] and not r["job"].startswith("the paper")]
     gifs = [s for s in dict.fromkeys(stems) if (REPORT / "figures" / f"{s}.gif").is_file()]
     return ["", line + "".join(f" ![{s}](results/report/figures/{s}.gif)" for s in gifs)]
 
 
-def _make_humanoid():
-    """docs/make_humanoid.py, the tuning page's generator (its runs, measures and projection)."""
+def _docs_module(name: str):
+    """A generator of docs/ (make_humanoid: the tuning page's runs, measures and projection;
+    make_figure1: Figure 1's runs and docs/cluster.md's worked example)."""
     if str(ROOT / "docs") not in sys.path:
         sys.path.insert(0, str(ROOT / "docs"))
-    import make_humanoid
+    import importlib
 
-    return make_humanoid
+    return importlib.import_module(name)
+
+
+def _make_humanoid():
+    return _docs_module("make_humanoid")
+
+
+def cluster_block() -> str:
+    """docs/cluster.md's worked example: the measured Humanoid job at the paper's scale in the
+    cost model, and Figure 1's measured speed-up (docs/make_figure1.py's runs)."""
+    mf = _docs_module("make_figure1")
+    return "\n".join(mf.cluster_example(mf.measured()))
 
 
 def humanoid_tuning(out: Path) -> list[str]:
@@ -582,10 +604,17 @@ def render_results(text: str) -> str:
     return text
 
 
+def render_cluster(text: str) -> str:
+    """docs/cluster.md's text with its worked example as this script writes it now."""
+    return _replace(text, "<!-- results:cluster-humanoid:start -->",
+                    "<!-- results:cluster-humanoid:end -->", cluster_block(), CLUSTER_MD)
+
+
 def main(argv: list[str] | None = None) -> int:
     check = "--check" in (sys.argv[1:] if argv is None else argv)
     stale = []
-    for path, render in ((README, render_readme), (RESULTS_MD, render_results)):
+    for path, render in ((README, render_readme), (RESULTS_MD, render_results),
+                         (CLUSTER_MD, render_cluster)):
         text = path.read_text(encoding="utf-8")
         new = render(text)
         if new == text:

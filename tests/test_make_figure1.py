@@ -30,6 +30,13 @@ def test_a_tiny_queue_stops_both_worker_counts_at_the_same_theta(mf, tmp_path):
     (row,) = mf.measured(tmp_path, (0,), level)
     assert row["seed"] == 0 and row["iteration"] == 2 and row["h1"] > 0 and row["h2"] > 0
     assert row["speed_up"] == pytest.approx(row["h1"] / row["h2"])
+    # the check: each run copied at update 2 and continued 10 more, the same θ in both
+    checks = [mf.check_dir(w, 0, tmp_path) for w in (1, 2)]
+    assert [int(mf.rows(c)[-1]["iteration"]) for c in checks] == [12, 12]
+    assert mf.same_theta(*checks) and row["check"] > 0
+    assert row["check"] == pytest.approx(mf.check_hours(0, 1, tmp_path)
+                                         / mf.check_hours(0, 2, tmp_path))
+    assert int(mf.rows(mf.run_dir(1, 0, tmp_path))[-1]["iteration"]) == 2  # the original stays
     lines = mf.section([row], level, (0,), tmp_path)
     assert lines[0] == "# Figure 1 at this machine's scale"
     assert row["cpu"] == cpu_model() and any(line.startswith(f"| 0 | {cpu_model()} | 2 |")
@@ -56,3 +63,29 @@ def test_runs_that_differ_in_theta_are_refused(mf, tmp_path):
                    mf.BASE.budget.timesteps, w)
     with pytest.raises(SystemExit, match="differ in θ"):
         mf.measured(tmp_path, (0,), level)
+
+
+def test_the_cluster_example_is_the_cost_model_and_the_measured_speed_up(mf):
+    """docs/cluster.md's worked example: the job's size and the model at 5,000 pairs on 1,440
+    workers, computed here by hand from the model's parts; the measured sentence only for a
+    seed compared on one CPU model."""
+    from cluster_costs import recorded_cost
+
+    model = recorded_cost(5_000, mf.dim())
+    parts = model.parts(1_440)
+    assert parts["pairs"] == 5_000 and parts["batch"] >= 1
+    (line,) = mf.cluster_example([])
+    assert line.startswith(f"`jobs/beyond/humanoid.toml` is the measured Humanoid job "
+                           f"(humanoid-beyond: a linear policy of {mf.dim():,} parameters, "
+                           f"{mf.BASE.es.population} pairs")
+    assert f"about {parts['rollouts']:.1f} s of rollouts per iteration" in line
+    assert "Measured on this machine" not in line
+    rows = [{"seed": 0, "cpu": "Some CPU", "speed_up": 1.5, "check": 1.8},
+            {"seed": 1, "cpu": "Some CPU", "speed_up": 1.75, "check": None},
+            {"seed": 2, "cpu": "Some CPU", "speed_up": 1.9, "check": 2.0},
+            {"seed": 3, "cpu": None}]  # made on two CPU models: not in the median
+    (line,) = mf.cluster_example(rows, 600)
+    assert ("2 workers against 1 reach a return of 600 1.75 times as fast (1.90 over 10 more "
+            "updates in the other order, the check for this shared machine's drift), the "
+            "median over seeds 0, 1, 2 (Some CPU)") in line
+    assert f"where the model says {model.speed_up(2):.2f}" in line

@@ -112,6 +112,37 @@ def test_each_runs_first_evaluation_at_each_level_its_hours_and_core_hours(two_s
                                           for x in ("md", "csv")} <= set(out.files)
 
 
+def test_the_time_to_a_score_figure_draws_each_seed_and_the_median(two_seeds):
+    """The figure's points, from the fixture's hand-computed crossings: each seed's hours and
+    core-hours at the levels it reached, the median where every seed did; written as PNG and
+    SVG, linked from humanoid.md, the same bytes from the same runs."""
+    from escli.reporting.figures import humanoid_points
+    from escli.reporting.runs import find_runs, group_runs
+    from escli.reporting.tables import humanoid
+
+    (job,) = humanoid(group_runs(find_runs(two_seeds, [])))
+    seeds, median = humanoid_points(job, "hours")
+    assert seeds == [[(1_000.0, 1.0), (3_000.0, 1.0), (5_000.0, 2.0), (6_000.0, 2.0)],
+                     [(1_000.0, 0.4), (3_000.0, 1.3), (5_000.0, 1.3)]]
+    def flat(points):  # pytest.approx compares flat sequences only
+        return [v for p in points for v in p]
+
+    assert flat(median) == pytest.approx([1_000.0, 0.7, 3_000.0, 1.15, 5_000.0, 1.65])
+    seeds, median = humanoid_points(job, "core_hours")
+    assert flat(seeds[1]) == pytest.approx([1_000.0, 1.6, 3_000.0, 5.2, 5_000.0, 5.2])
+    assert flat(median) == pytest.approx([1_000.0, 1.8, 3_000.0, 3.6, 5_000.0, 4.6])
+
+    out = report.build(two_seeds)
+    figures = two_seeds / "report" / "figures"
+    png, svg = (figures / f"humanoid-time-to-score.{x}" for x in ("png", "svg"))
+    assert {png, svg} <= set(out.files) and png.stat().st_size > 10_000
+    assert "![time to a score](figures/humanoid-time-to-score.png)" in (
+        two_seeds / "report" / "humanoid.md").read_text()
+    first = png.read_bytes(), svg.read_bytes()
+    report.build(two_seeds)
+    assert (png.read_bytes(), svg.read_bytes()) == first
+
+
 def test_humanoid_runs_are_found_by_env_id_and_each_job_has_its_median(two_seeds, monkeypatch):
     humanoid_run(two_seeds, "walker-named-job", 0, 2, [
         (3_000_000, 7200.0, 6500.0)], monkeypatch)  # every level at its one evaluation
@@ -198,10 +229,13 @@ def test_the_readme_block_has_the_humanoid_sentence_only_with_a_humanoid_run(two
     plain = update.render_readme(readme)
     report.build(two_seeds)
     (report_dir / "humanoid.md").write_bytes((two_seeds / "report" / "humanoid.md").read_bytes())
+    figure = report_dir / "figures" / "humanoid-time-to-score.png"  # the shipped report's, if any
     assert update.humanoid() == [
         "", "Humanoid (humanoid): 1 of 2 seeds reached 6,000, so no median yet (it needs every "
         "seed); the paper took 198 core-hours on 18 cores (about 11 hours) and 240 on 1,440 (10 "
-        "minutes). From [results/report/humanoid.md](results/report/humanoid.md)."]
+        "minutes). From [results/report/humanoid.md](results/report/humanoid.md)."
+        + (" ![Humanoid time to a score](results/report/figures/humanoid-time-to-score.png)"
+           if figure.is_file() else "")]
     with_humanoid = update.block()
     assert len(with_humanoid.splitlines()) == len(without.splitlines()) + 2
     assert update.render_readme(readme).count("\n") == plain.count("\n") + 2 < 200
@@ -224,6 +258,21 @@ def test_before_any_humanoid_seed_the_readme_has_the_best_tuning_run(tmp_path, m
     assert "![Humanoid tuning curves](docs/humanoid-tuning.png)" in line
     readme = update.README.read_text(encoding="utf-8")
     assert update.render_readme(readme).count("\n") < 200
+
+
+def test_before_any_humanoid_seed_the_tuning_paragraph_links_figure_1(tmp_path, monkeypatch):
+    """No Humanoid run in the report but docs/figure1.md written: the tuning paragraph (still
+    one line) ends with the link to it; without the page, no link."""
+    update = _update_readme()
+    monkeypatch.setattr(update, "REPORT", tmp_path / "no-report")
+    figure1 = tmp_path / "figure1.md"
+    monkeypatch.setattr(update, "FIGURE1", figure1)
+    assert "figure1.md" not in update.humanoid()[1]
+    figure1.write_text("# Figure 1\n")
+    blank, line = update.humanoid()
+    assert blank == "" and line.startswith("**Humanoid-v5** (section 4.3)")
+    assert line.endswith(" The paper's Figure 1 at this machine's scale, 1 worker against 2: "
+                         "[docs/figure1.md](docs/figure1.md).")
 
 
 def test_before_any_humanoid_seed_the_readme_says_where_the_shipped_seeds_stand(tmp_path,

@@ -11,7 +11,7 @@ from pathlib import Path
 from escli.errors import UsageError
 from escli.interrupts import write_errors
 from escli.reporting import paper, tables, text
-from escli.reporting.figures import plot_curves, plot_frame_skip, plot_grid
+from escli.reporting.figures import HUMANOID_FIGURE, plot_curves, plot_frame_skip, plot_grid, plot_humanoid
 from escli.reporting.runs import find_runs, frame_skip_sets, group_runs
 from escli.reporting.text import Table
 from escli.reporting.videos import render_videos, video_runs
@@ -114,16 +114,18 @@ def _build(results_dir: Path, out_dir: Path, command: str, videos: bool,
                   _write(out_dir / "table1_beyond_runs.csv", text.csv_text(named.beyond_runs))]
     files.append(_write(out_dir / "table2_runs.csv", text.csv_text(named.table2_runs)))
     if humanoid:
-        files += [_write(out_dir / "humanoid.md", text.markdown(named.humanoid)),
+        files += [_write(out_dir / "humanoid.md", text.markdown(named.humanoid)
+                         + f"\n![time to a score](figures/{HUMANOID_FIGURE}.png)\n"),
                   _write(out_dir / "humanoid.csv", text.csv_text(named.humanoid))]
     figures = plot_grid(tables.curves_of_rows(t1), out_dir)
     if beyond:
         figures += plot_grid(tables.curves_of_rows(beyond), out_dir, "table1-beyond-grid",
                              "es beyond the paper", {r.env_id: (r.name, r.curve) for r in t1})
     figures += plot_curves(curves, out_dir)
+    humanoid_figures = plot_humanoid(humanoid, out_dir)  # linked from humanoid.md
     skip_figures = plot_frame_skip(skip_sets, out_dir)
     clips = render_videos(video_runs(groups, warnings), out_dir, warnings) if videos else {}
-    files += figures + skip_figures + [gif for gif, _ in clips.values()]
+    files += figures + skip_figures + humanoid_figures + [gif for gif, _ in clips.values()]
     files.append(_index(out_dir, results_dir, figures, command, len(runs),
                         clips, skip_figures, bool(beyond), bool(humanoid)))
     return Report(named, files, warnings)

@@ -1,5 +1,5 @@
-"""The report's figures: a curve per group, Table 1's grid, the paper's Figure 2. Each is
-written as PNG and SVG, the same bytes for the same runs."""
+"""The report's figures: a curve per group, Table 1's grid, the paper's Figure 2, Humanoid's
+time to a score. Each is written as PNG and SVG, the same bytes for the same runs."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from functools import cache
 from pathlib import Path
 
 from escli.reporting import paper, text
-from escli.reporting.tables import Curve
+from escli.reporting.tables import HUMANOID_LEVELS, Curve, HumanoidJob
 from escli.rundir import atomic_write
 
 
@@ -144,3 +144,52 @@ def plot_frame_skip(sets, out_dir: Path) -> list[Path]:
         game = ref.game.lower().replace(" ", "-")
         files += _save_figure(fig, out_dir, f"figure2-{game}-seed-{seed}")
     return files
+
+
+HUMANOID_FIGURE = "humanoid-time-to-score"  # the stem of `plot_humanoid`'s figure
+
+
+def humanoid_points(job: HumanoidJob, what: str) -> tuple[list[list[tuple[float, float]]],
+                                                             list[tuple[float, float]]]:
+    """`plot_humanoid`'s data for one job: each seed's (level, `what`) points, `what` being
+    "hours" or "core_hours", at the levels it reached; then the median over seeds' points, at
+    the levels every seed reached."""
+    seeds = [[(lv, getattr(h, what)) for lv, h in zip(HUMANOID_LEVELS, hr.reached, strict=True)
+              if h is not None and getattr(h, what) is not None] for hr in job.runs]
+    median = [(lv, getattr(m, what)) for i, lv in enumerate(HUMANOID_LEVELS)
+              if (m := job.median(i)) is not None and getattr(m, what) is not None]
+    return seeds, median
+
+
+def plot_humanoid(jobs: list[HumanoidJob], out_dir: Path) -> list[Path]:
+    """Humanoid's time to a score as a figure of its own: the wall-clock hours (left) and
+    core-hours (right) to each run's first training evaluation at or above each of
+    HUMANOID_LEVELS, one thin line per seed and a bold one for the median over a job's seeds,
+    beside the paper's two times to 6,000. None without a Humanoid job."""
+    if not jobs:
+        return []
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), dpi=110)
+    for ax, what in zip(axes, ("hours", "core_hours"), strict=True):
+        for j, job in enumerate(jobs):
+            seeds, median = humanoid_points(job, what)
+            for pts in seeds:
+                if pts:
+                    ax.plot(*zip(*pts, strict=True), color=f"C{j}", alpha=0.35, lw=1,
+                            marker="o", ms=3)
+            ax.plot([], [], color=f"C{j}", alpha=0.35, lw=1, marker="o", ms=3,
+                    label=f"'{job.name}': {text.seeds(len(job.runs))}"
+                          + (", median bold" if median else ""))
+            if median:
+                ax.plot(*zip(*median, strict=True), color=f"C{j}", lw=2.5, marker="o")
+        for t, marker in zip(paper.PAPER_HUMANOID, ("s", "D"), strict=True):
+            ax.plot([paper.HUMANOID_SOLVED], [getattr(t, what)], ls="none", marker=marker,
+                    color="tab:red", ms=7, label=f"paper: {t.quoted} on {t.cores:,} cores")
+        ax.set(yscale="log", xlabel="score (first training evaluation at or above it)",
+               ylabel="wall-clock hours" if what == "hours" else "core-hours",
+               xticks=list(HUMANOID_LEVELS))
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"{paper.HUMANOID_ID}: time to a score on this machine, against the paper's "
+                 "section 4.3")
+    return _save_figure(fig, out_dir, HUMANOID_FIGURE)
