@@ -5,7 +5,9 @@ docs/scaling.md's model out to 1,440 cores and the paper's two quoted times.
     python docs/make_figure1.py run     # trains jobs/beyond/humanoid.toml for each seed of
                                         # SEEDS with 2 workers, then 1, until its first
                                         # evaluation at or above LEVEL (budget.eval_return),
-                                        # one run at a time, resuming (exactly) any stopped one
+                                        # one run at a time, resuming (exactly) any stopped one;
+                                        # then each seed's check: both runs copied and continued
+                                        # CHECK more updates, 1 worker first (the other order)
     python docs/make_figure1.py write   # writes docs/figure1.md and docs/figure1.png
 
 Runs: docs/figure1-runs/w<W>/humanoid-beyond/seed-<N>/. The same spec and seed give the same θ
