@@ -34,7 +34,7 @@ from escli.runlog import SilentReporter
 from escli.spec import load_spec
 
 sys.path.insert(0, str(DOCS.parent / "benchmarks"))
-from cluster_costs import recorded_cost  # noqa: E402
+from cluster_costs import PAIRS, recorded_cost  # noqa: E402
 
 # LEVEL: a seed's two runs must both be made on one CPU model, and sessions land on Intel or AMD
 # by chance, so the six runs must fit one session. Shipped seed 0 (2 workers, direct stepping,
@@ -268,7 +268,7 @@ def section(table: list[dict], level: float = LEVEL, seeds=SEEDS, out: Path = OU
     return lines
 
 
-CLUSTER_PAIRS, CLUSTER_CORES = 5_000, 1_440  # the reference's Humanoid iteration, the paper's cluster
+CLUSTER_PAIRS, CLUSTER_CORES = PAIRS, 1_440  # the reference's Humanoid iteration, the paper's cluster
 
 
 def cluster_example(table: list[dict], level: float = LEVEL) -> list[str]:
@@ -276,12 +276,14 @@ def cluster_example(table: list[dict], level: float = LEVEL) -> list[str]:
     results/update_readme.py): the cost model's iteration of this job at the paper's scale,
     and beside it what `measured` found on this machine (`table`), where it found anything."""
     d = dim()
+    hidden = BASE.policy.hidden
+    policy = f"a {'-'.join(map(str, hidden))} MLP" if hidden else "a linear policy"
     model = recorded_cost(CLUSTER_PAIRS, d)
     p = model.parts(CLUSTER_CORES)
     share = {a: model.row(CLUSTER_CORES)[k] for a, k in
              ((False, "inside rollouts"), (True, "inside rollouts, node aggregators"))}
     lines = [
-        f"`jobs/{JOB}.toml` is the measured Humanoid job ({BASE.name}: a linear policy of "
+        f"`jobs/{JOB}.toml` is the measured Humanoid job ({BASE.name}: {policy} of "
         f"{d:,} parameters, {BASE.es.population} pairs an iteration, chosen in "
         "[ablations.md](ablations.md#humanoid-v5-choosing-the-job)). For the reference code's "
         f"{CLUSTER_PAIRS:,} pairs per iteration on {CLUSTER_CORES:,} workers, the cost model of "
