@@ -160,6 +160,19 @@ def per_worker(row: dict, workers: int) -> float:
     return row["timesteps"] / (row[f"h{workers}"] * 3600) / workers
 
 
+def medians(table: list[dict]) -> dict | None:
+    """The median over seeds of the compared rows (those made on one CPU model): hours with 1
+    and 2 workers (h1, h2), the speed-up, and the check's speed-up (None where no seed has
+    one). None where no row compares."""
+    rows = [r for r in table if r["cpu"] is not None]
+    if not rows:
+        return None
+    med = {k: statistics.median(r[k] for r in rows) for k in ("h1", "h2", "speed_up")}
+    checks = [r["check"] for r in rows if r.get("check") is not None]
+    med["check"] = statistics.median(checks) if checks else None
+    return med
+
+
 def dim() -> int:
     """The job's policy size (parameters), for the model's update and broadcast."""
     from escli.envs import make_env
@@ -224,9 +237,8 @@ def section(table: list[dict], level: float = LEVEL, seeds=SEEDS, out: Path = OU
                      f"{r['h1']:.3f} | {r['h2']:.3f} | {r['speed_up']:.2f} | "
                      f"{per_worker(r, 1):,.0f} | {per_worker(r, 2):,.0f} | {check} |")
     if table:
-        med = {k: statistics.median(r[k] for r in table) for k in ("h1", "h2", "speed_up")}
-        checks = [r["check"] for r in table if r["check"] is not None]
-        med_check = f"{statistics.median(checks):.2f}" if checks else "—"
+        med = medians(table)
+        med_check = "—" if med["check"] is None else f"{med['check']:.2f}"
         lines.append(f"| median | {' / '.join(sorted({r['cpu'] for r in table}))} | — | — | "
                      f"{med['h1']:.3f} | {med['h2']:.3f} | {med['speed_up']:.2f} | — | — | "
                      f"{med_check} |")
@@ -296,15 +308,14 @@ def cluster_example(table: list[dict], level: float = LEVEL) -> list[str]:
         f"{model.speed_up(CLUSTER_CORES, aggregate=True):,.0f} with aggregators.",
     ]
     done = [r for r in table if r["cpu"] is not None]
-    if done:
-        med = statistics.median(r["speed_up"] for r in done)
-        checks = [r["check"] for r in done if r.get("check") is not None]
-        check = (f" ({statistics.median(checks):.2f} over {CHECK} more updates in the other "
-                 "order, the check for this shared machine's drift)") if checks else ""
+    med = medians(table)
+    if med:
+        check = (f" ({med['check']:.2f} over {CHECK} more updates in the other "
+                 "order, the check for this shared machine's drift)") if med["check"] is not None else ""
         cpus = " / ".join(sorted({r["cpu"] for r in done}))
         lines.append(
             f"Measured on this machine ([figure1.md](figure1.md)): 2 workers against 1 reach "
-            f"a return of {level:,.0f} {med:.2f} times as fast{check}, the median over seeds "
+            f"a return of {level:,.0f} {med['speed_up']:.2f} times as fast{check}, the median over seeds "
             f"{', '.join(str(r['seed']) for r in done)} ({cpus}), where the model says "
             f"{model.speed_up(2):.2f}.")
     lines.append(
@@ -326,14 +337,15 @@ def plot(table: list[dict], level: float = LEVEL, path: Path = DOCS / "figure1.p
     fig, ax = plt.subplots(figsize=(6.5, 4.5), dpi=110)
     if table:
         model = recorded_cost(BASE.es.population, dim())
-        h1 = statistics.median(r["h1"] for r in table)
+        med = medians(table)
+        h1 = med["h1"]
         w = np.unique(np.geomspace(1, 1_440, 50).astype(int))
         ax.plot(w, [h1 * model.speed_up(1) / model.speed_up(x) for x in w], color="black",
                 label=f"es model through the 1-worker median ({BASE.es.population} pairs, "
                       "at least one per worker)")
         for r in table:
             ax.plot([1, 2], [r["h1"], r["h2"]], color="tab:blue", alpha=0.4, marker="o", ms=3)
-        ax.plot([1, 2], [h1, statistics.median(r["h2"] for r in table)], color="tab:blue",
+        ax.plot([1, 2], [h1, med["h2"]], color="tab:blue",
                 marker="o", lw=2, label=f"es, measured: median over seeds, to {level:,.0f}")
     quoted = paper.PAPER_HUMANOID
     ax.plot([t.cores for t in quoted], [t.hours for t in quoted], color="tab:red", marker="s",

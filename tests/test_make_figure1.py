@@ -80,12 +80,24 @@ def test_the_cluster_example_is_the_cost_model_and_the_measured_speed_up(mf):
                            f"{mf.BASE.es.population} pairs")
     assert f"about {parts['rollouts']:.1f} s of rollouts per iteration" in line
     assert "Measured on this machine" not in line
-    rows = [{"seed": 0, "cpu": "Some CPU", "speed_up": 1.5, "check": 1.8},
-            {"seed": 1, "cpu": "Some CPU", "speed_up": 1.75, "check": None},
-            {"seed": 2, "cpu": "Some CPU", "speed_up": 1.9, "check": 2.0},
+    rows = [{"seed": 0, "cpu": "Some CPU", "h1": 0.3, "h2": 0.2, "speed_up": 1.5, "check": 1.8},
+            {"seed": 1, "cpu": "Some CPU", "h1": 0.35, "h2": 0.2, "speed_up": 1.75, "check": None},
+            {"seed": 2, "cpu": "Some CPU", "h1": 0.38, "h2": 0.2, "speed_up": 1.9, "check": 2.0},
             {"seed": 3, "cpu": None}]  # made on two CPU models: not in the median
     (line,) = mf.cluster_example(rows, 600)
     assert ("2 workers against 1 reach a return of 600 1.75 times as fast (1.90 over 10 more "
             "updates in the other order, the check for this shared machine's drift), the "
             "median over seeds 0, 1, 2 (Some CPU)") in line
     assert f"where the model says {model.speed_up(2):.2f}" in line
+
+
+def test_medians_are_over_the_compared_seeds_only(mf):
+    """One median per column, over the seeds made on one CPU model; the check's median over
+    the seeds that have one; nothing where no seed compares (hand-computed)."""
+    rows = [{"seed": 0, "cpu": "A", "h1": 0.30, "h2": 0.10, "speed_up": 3.0, "check": 1.8},
+            {"seed": 1, "cpu": "A", "h1": 0.20, "h2": 0.10, "speed_up": 2.0, "check": None},
+            {"seed": 2, "cpu": "A", "h1": 0.40, "h2": 0.25, "speed_up": 1.6, "check": 2.2},
+            {"seed": 3, "cpu": None, "h1": 9.0, "h2": 9.0, "speed_up": 9.0, "check": 9.0}]
+    assert mf.medians(rows) == {"h1": 0.30, "h2": 0.10, "speed_up": 2.0, "check": 2.0}
+    assert mf.medians(rows[1:2]) == {"h1": 0.20, "h2": 0.10, "speed_up": 2.0, "check": None}
+    assert mf.medians(rows[3:]) is None and mf.medians([]) is None
