@@ -42,12 +42,13 @@ def advance(job: str, seed: int, out: Path, sets: dict[str, str], timesteps: int
     page's runs are started, continued and skipped exactly as a sweep's."""
     from escli.spec import load_spec, override
     from escli.sweep import advance as sweep_advance
+    from escli.sweep import spent
 
     root = DOCS.parent
     items = [f"{k}={v}" for k, v in sets.items()] + [f"budget.timesteps={timesteps}"]
     spec = override(load_spec(root / "jobs" / f"{job}.toml", items), {"seed": seed})
     run = rundir.run_dir_for(spec.name, seed, out)
-    if not finished(run, timesteps):
+    if not (rundir.is_run(run) and spent(run, spec)):  # what sweep_advance will do
         print(f"{shown(run)}: {'resume' if started(run) else 'train'}", flush=True)
     return sweep_advance(spec, out, lambda: nullcontext(SilentReporter(warnings=True)), workers)
 

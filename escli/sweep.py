@@ -119,7 +119,7 @@ def advance(spec: JobSpec, out: Path,
     if not rundir.is_run(run):
         with reporter_for() as reporter:
             start_run(spec, out, reporter, workers=workers)
-    elif _done(run, spec):
+    elif spent(run, spec):
         pass
     elif run_status(run).state == "running":
         warn(f"{run}: another es process is writing it; left to it")
@@ -131,7 +131,7 @@ def advance(spec: JobSpec, out: Path,
     return run
 
 
-def _done(run: Path, spec: JobSpec) -> bool:
+def spent(run: Path, spec: JobSpec) -> bool:
     """Whether `run` has spent the sweep's budget (`spec.budget`)."""
     st = run_status(run)
     return st.state != "running" and spec.budget.spent(
@@ -148,7 +148,7 @@ def _result(setting: Setting, spec: JobSpec, seeds: list[int], out: Path,
     final, to_target, wall = [], [], []
     for seed in seeds:
         run = rundir.run_dir_for(spec.name, seed, out)
-        if not rundir.is_run(run) or not _done(run, spec):
+        if not rundir.is_run(run) or not spent(run, spec):
             continue
         rows = ProgressLog(rundir.progress_file(run)).rows()
         evals = [(float(r["timesteps"]), float(r["eval_return_mean"])) for r in rows
