@@ -228,9 +228,10 @@ FIGURE1 = ROOT / "docs" / "figure1.md"  # docs/make_figure1.py's page, once writ
 def humanoid() -> list[str]:
     """Humanoid's time to 6,000 against the paper's: humanoid.md's generated sentence of each
     Humanoid job (seeds that reached it, the median's core-hours), where the report has one,
-    with its time-to-score figure; then the link to the measured Figure 1 (docs/figure1.md)
-    and each Humanoid job's GIF (`es report --videos`), where they exist. One paragraph, one
-    line."""
+    with its time-to-score figure; whether the goal is met, where each shipped seed stands
+    with its projection, and the learning curve; then the link to the measured Figure 1
+    (docs/figure1.md) and each Humanoid job's GIF (`es report --videos`), where they exist.
+    One paragraph, one line."""
     path = REPORT / "humanoid.md"
     sentences = [line for line in path.read_text(encoding="utf-8").splitlines()
                  if line.startswith(HUMANOID_SUMMARY)] if path.is_file() else []
@@ -242,11 +243,29 @@ def humanoid() -> list[str]:
     line = " ".join(sentences) + " From [results/report/humanoid.md](results/report/humanoid.md)."
     if (REPORT / "figures" / f"{HUMANOID_FIGURE}.png").is_file():
         line += f" ![Humanoid time to a score](results/report/figures/{HUMANOID_FIGURE}.png)"
+    stems = list(dict.fromkeys(curve_stem(r["job"], paper.HUMANOID_ID) for r in _rows("humanoid.csv")
+                               if r["job"] and not r["job"].startswith("the paper")))
+    if standing := humanoid_seeds(HUMANOID_SEEDS):  # each seed's progress and projection
+        if not humanoid_goal_met(_rows("humanoid.csv")):
+            line += (f" The goal, {GOAL_SEEDS} seeds at 6,000 within {GOAL_HOURS} hours on 2 "
+                     "cores each, is not met:")
+        line += standing + "".join(
+            f" ![{s} learning curve](results/report/figures/{s}.png)" for s in stems
+            if (REPORT / "figures" / f"{s}.png").is_file())
     line += figure1
-    stems = [curve_stem(r["job"], paper.HUMANOID_ID) for r in _rows("humanoid.csv")
-             if r["job"] and not r["job"].startswith("the paper")]
-    gifs = [s for s in dict.fromkeys(stems) if (REPORT / "figures" / f"{s}.gif").is_file()]
+    gifs = [s for s in stems if (REPORT / "figures" / f"{s}.gif").is_file()]
     return ["", line + "".join(f" ![{s}](results/report/figures/{s}.gif)" for s in gifs)]
+
+
+GOAL_SEEDS, GOAL_HOURS = 3, 8  # issue 40's goal: 3 of 3 seeds at 6,000, each within 8 hours
+
+
+def humanoid_goal_met(rows: list[dict[str, str]]) -> bool:
+    """Whether humanoid.csv's `rows` meet the goal: at least GOAL_SEEDS seeds, every one first
+    evaluated at or above 6,000 within GOAL_HOURS hours of training."""
+    seeds = [r for r in rows if r["seed"].isdigit()]
+    return len(seeds) >= GOAL_SEEDS and all(
+        r["6,000: hours"] not in ("", "—") and float(r["6,000: hours"]) <= GOAL_HOURS for r in seeds)
 
 
 def _docs_module(name: str):
@@ -292,18 +311,21 @@ def humanoid_tuning(out: Path) -> list[str]:
 
 
 def humanoid_seeds(root: Path) -> str:
-    """Before any Humanoid seed is in the report: where the shipped seeds below `root` stand
-    (`es status`'s timesteps and last evaluation, and each one's projection), as sentences
-    that follow the tuning run's; "" where none has started."""
+    """Where the shipped seeds below `root` stand (`es status`'s timesteps and last
+    evaluation, and each one's projection), as sentences that follow the tuning run's or the
+    report's; "" where none has started."""
     mh = _make_humanoid()
     out = []
     for i, s in enumerate(statuses(root) if root.is_dir() else []):
         who = (f"Shipped seed {s.seed} (`python results/table1.py run --table humanoid`)" if i == 0
                else f"Seed {s.seed}")
         last = f"{s.last_eval:,.0f}" if s.last_eval is not None else "still to come"
-        out.append(f" {who} is at {s.timesteps / 1e6:.1f} M of {s.budget_timesteps / 1e6:g} M "
-                   f"timesteps, its last evaluation {last}"
-                   f"{mh.projected(mh.evaluations(Path(s.run_dir)))}.")
+        reached = s.best_eval is not None and s.best_eval >= paper.HUMANOID_SOLVED  # no projection
+        where = (f"has trained its {s.budget_timesteps / 1e6:g} M timesteps"
+                 if s.state == "finished" else
+                 f"is at {s.timesteps / 1e6:.1f} M of {s.budget_timesteps / 1e6:g} M timesteps")
+        out.append(f" {who} {where}, its last evaluation {last}"
+                   f"{'' if reached else mh.projected(mh.evaluations(Path(s.run_dir)))}.")
     return "".join(out)
 
 

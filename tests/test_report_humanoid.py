@@ -223,6 +223,7 @@ def test_the_readme_block_has_the_humanoid_sentence_only_with_a_humanoid_run(two
     monkeypatch.setattr(update, "REPORT", report_dir)
     monkeypatch.setattr(update, "FIGURE1", tmp_path / "no-figure1.md")
     monkeypatch.setattr(update, "HUMANOID_TUNING", tmp_path / "no-tuning-runs")
+    monkeypatch.setattr(update, "HUMANOID_SEEDS", tmp_path / "no-seeds")
     without = update.block()
     assert update.humanoid() == [] and "humanoid.md" not in without
     readme = update.README.read_text(encoding="utf-8")
@@ -338,3 +339,41 @@ def test_the_humanoid_paragraph_links_figure_1_and_each_humanoid_gif(two_seeds, 
                          "![humanoid-Humanoid-v5](results/report/figures/humanoid-Humanoid-v5.gif)")
     (report_dir / "figures" / "humanoid-Humanoid-v5.gif").unlink()
     assert update.humanoid()[1].endswith("[docs/figure1.md](docs/figure1.md).")
+
+
+def test_with_a_humanoid_page_the_readme_says_the_goal_is_not_met_and_where_each_seed_stands(
+        two_seeds, tmp_path, monkeypatch):
+    """The report form: 1 of 2 seeds at 6,000 is short of the goal (3 seeds, each within 8
+    hours), so the paragraph says so, then each seed: seed 0 finished its 5 M timesteps (past
+    6,000, so no projection); seed 1 at 3.5 M, its evaluations 2,000 and 5,200 at 2 M and 3 M
+    climbing 3,200 per M and reaching 6,000 at 3.25 M; then the job's learning curve."""
+    update = _update_readme()
+    report.build(two_seeds)
+    monkeypatch.setattr(update, "REPORT", two_seeds / "report")
+    monkeypatch.setattr(update, "FIGURE1", tmp_path / "no-figure1.md")
+    monkeypatch.setattr(update, "HUMANOID_SEEDS", two_seeds / "humanoid")
+    blank, line = update.humanoid()
+    assert blank == "" and line.startswith("Humanoid (humanoid): 1 of 2 seeds reached 6,000")
+    assert line.endswith(
+        " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is not met: Shipped seed 0 "
+        "(`python results/table1.py run --table humanoid`) has trained its 5 M timesteps, its "
+        "last evaluation 5,500. Seed 1 is at 3.5 M of 5 M timesteps, its last evaluation 5,200; "
+        "a straight line through the second half of its evaluations climbs 3,200 per million "
+        "timesteps and would reach 6,000 at about 3 M timesteps. "
+        "![humanoid-Humanoid-v5 learning curve](results/report/figures/humanoid-Humanoid-v5.png)")
+
+
+def test_the_humanoid_goal_is_every_one_of_three_seeds_at_6000_within_8_hours():
+    """humanoid.csv's seed rows against the goal; the median and the paper's rows don't count."""
+    update = _update_readme()
+
+    def rows(*hours):
+        return ([{"seed": str(i), "6,000: hours": h} for i, h in enumerate(hours)]
+                + [{"seed": "median over seeds", "6,000: hours": "1.00"},
+                   {"seed": "—", "6,000: hours": "—"}])
+
+    assert update.humanoid_goal_met(rows("7.50", "8.00", "3.10"))
+    assert update.humanoid_goal_met(rows("7.50", "8.00", "3.10", "6.00"))
+    assert not update.humanoid_goal_met(rows("7.50", "8.01", "3.10"))
+    assert not update.humanoid_goal_met(rows("7.50", "—", "3.10"))
+    assert not update.humanoid_goal_met(rows("7.50", "3.10"))  # only two seeds
