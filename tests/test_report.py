@@ -332,6 +332,24 @@ def test_complete_leaves_out_runs_that_have_not_used_their_budget(tmp_path):
     assert {r["seeds"] for r in read_csv(tmp_path / "report" / "table1.csv")} == {"1"}
 
 
+def test_complete_keeps_a_run_stopped_by_its_eval_return(tmp_path):
+    """Short of its timesteps budget, but its best evaluation (600) reached budget.eval_return
+    (600): finished, as `es status` says, so in the report; 599 would leave it out."""
+    import tomllib
+
+    import tomli_w
+
+    for seed, target in ((0, 600.0), (1, 600.5)):
+        run = fake_run(tmp_path, seed, [(100_000, 300.0), (200_000, 600.0)])
+        raw = tomllib.loads((run / "job.toml").read_text())
+        raw["budget"].update(timesteps=1_000_000, eval_return=target)
+        (run / "job.toml").write_text(tomli_w.dumps(raw))
+    out = report.build(tmp_path, complete=True)
+    assert [w for w in out.warnings if "left out" in w] == [
+        f"{tmp_path / 'ip' / 'seed-1'}: left out, 200,000 of 1,000,000 timesteps so far"]
+    assert {r["seeds"] for r in read_csv(tmp_path / "report" / "table1.csv")} == {"1"}
+
+
 def test_the_same_runs_give_the_same_figure_bytes(tmp_path):
     for seed in (0, 1):
         fake_run(tmp_path / "runs", seed, [(100_000, 200.0), (200_000, 900.0 + seed)])

@@ -67,7 +67,8 @@ def _build(results_dir: Path, out_dir: Path, command: str, videos: bool,
     warnings: list[str] = []
     runs = find_runs(results_dir, warnings)
     if complete:
-        unfinished = [r for r in runs if r.budget and r.timesteps < r.budget]
+        # a run stopped by another limit (budget.eval_return, ...) has finished too
+        unfinished = [r for r in runs if r.budget and r.timesteps < r.budget and r.spent is None]
         warnings += [f"{r.run_dir}: left out, {r.timesteps:,} of {r.budget:,} timesteps so far"
                      for r in unfinished]
         runs = [r for r in runs if r not in unfinished]

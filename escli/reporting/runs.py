@@ -53,6 +53,7 @@ class Run:
     timesteps: int = 0  # the last row's
     time_s: float = 0.0  # the last row's wall-clock seconds, summed across resumes
     budget: int = 0  # budget.timesteps of the run's job.toml (0 = none)
+    spent: str | None = None  # why its budget is spent (JobSpec.budget.spent), None: it is not
     frame_skip: int = 1  # emulator frames per agent step (Atari's env.frame_skip; else 1)
     # (iteration, key) of each θ-shaping change a resume accepted (runlog.accepted_changes)
     changed: list[tuple[int, str]] = field(default_factory=list)
@@ -106,11 +107,15 @@ def load_run(run_dir: Path) -> Run:
         evaluation = json.loads(rundir.evaluation_file(run_dir).read_text(encoding="utf-8"))
     last = rows[-1] if rows else {"timesteps": "0", "time_s": "0"}
     made = made_on(run_dir)
+    evaluations = Series.of(rows, "eval_return_mean")
+    timesteps, time_s = int(last["timesteps"] or 0), float(last["time_s"] or 0.0)
+    best = float(evaluations.values_k.max()) if evaluations.values_k.size else None
+    spent = spec.budget.spent(timesteps, int(last.get("iteration") or 0), time_s, best)
     return Run(run_dir=run_dir, name=spec.name, env_id=spec.env.id, seed=spec.seed,
-               evaluations=Series.of(rows, "eval_return_mean"),
+               evaluations=evaluations,
                population=Series.of(rows, "return_mean"), evaluation=evaluation,
-               pair_seeds=spec.es.pair_seeds, timesteps=int(last["timesteps"] or 0),
-               time_s=float(last["time_s"] or 0.0), budget=spec.budget.timesteps,
+               pair_seeds=spec.es.pair_seeds, timesteps=timesteps,
+               time_s=time_s, budget=spec.budget.timesteps, spent=spent,
                frame_skip=spec.env.frames_per_step, changed=accepted_changes(run_dir),
                pairs=spec.es.population,
                theta0_eval=next((float(r["eval_return_mean"]) for r in rows[:1]
