@@ -248,7 +248,7 @@ def humanoid() -> list[str]:
     if standing := humanoid_seeds(HUMANOID_SEEDS):  # each seed's progress and projection
         if not humanoid_goal_met(_rows("humanoid.csv")):
             line += (f" The goal, {GOAL_SEEDS} seeds at 6,000 within {GOAL_HOURS} hours on 2 "
-                     "cores each, is not met:")
+                     "cores each, is not met yet:")
         line += standing + "".join(
             f" ![{s} learning curve](results/report/figures/{s}.png)" for s in stems
             if (REPORT / "figures" / f"{s}.png").is_file())
@@ -321,7 +321,7 @@ def humanoid_seeds(root: Path) -> str:
                else f"Seed {s.seed}")
         last = f"{s.last_eval:,.0f}" if s.last_eval is not None else "still to come"
         reached = s.best_eval is not None and s.best_eval >= paper.HUMANOID_SOLVED  # no projection
-        where = (f"has trained its {s.budget_timesteps / 1e6:g} M timesteps"
+        where = (f"finished at {s.timesteps / 1e6:.1f} M timesteps"
                  if s.state == "finished" else
                  f"is at {s.timesteps / 1e6:.1f} M of {s.budget_timesteps / 1e6:g} M timesteps")
         out.append(f" {who} {where}, its last evaluation {last}"

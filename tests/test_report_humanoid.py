@@ -355,8 +355,8 @@ def test_with_a_humanoid_page_the_readme_says_the_goal_is_not_met_and_where_each
     blank, line = update.humanoid()
     assert blank == "" and line.startswith("Humanoid (humanoid): 1 of 2 seeds reached 6,000")
     assert line.endswith(
-        " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is not met: Shipped seed 0 "
-        "(`python results/table1.py run --table humanoid`) has trained its 5 M timesteps, its "
+        " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is not met yet: Shipped seed 0 "
+        "(`python results/table1.py run --table humanoid`) finished at 5.0 M timesteps, its "
         "last evaluation 5,500. Seed 1 is at 3.5 M of 5 M timesteps, its last evaluation 5,200; "
         "a straight line through the second half of its evaluations climbs 3,200 per million "
         "timesteps and would reach 6,000 at about 3 M timesteps. "
