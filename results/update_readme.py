@@ -247,7 +247,8 @@ def humanoid() -> list[str]:
                                if r["job"] and not r["job"].startswith("the paper")))
     if standing := humanoid_seeds(HUMANOID_SEEDS):  # each seed's progress and projection
         if not humanoid_goal_met(_rows("humanoid.csv")):
-            line += (f" The goal, {GOAL_SEEDS} seeds at 6,000 within {GOAL_HOURS} hours on 2 "
+            line += (f" The goal, {GOAL_SEEDS} seeds at {paper.HUMANOID_SOLVED:,.0f} within "
+                     f"{GOAL_HOURS} hours on 2 "
                      "cores each, is not met yet:")
         line += standing + "".join(
             f" ![{s} learning curve](results/report/figures/{s}.png)" for s in stems
@@ -264,8 +265,9 @@ def humanoid_goal_met(rows: list[dict[str, str]]) -> bool:
     """Whether humanoid.csv's `rows` meet the goal: at least GOAL_SEEDS seeds, every one first
     evaluated at or above 6,000 within GOAL_HOURS hours of training."""
     seeds = [r for r in rows if r["seed"].isdigit()]
+    hours = f"{paper.HUMANOID_SOLVED:,.0f}: hours"  # the report's column (text.HUMANOID_COLUMNS)
     return len(seeds) >= GOAL_SEEDS and all(
-        r["6,000: hours"] not in ("", "—") and float(r["6,000: hours"]) <= GOAL_HOURS for r in seeds)
+        r[hours] not in ("", "—") and float(r[hours]) <= GOAL_HOURS for r in seeds)
 
 
 def _docs_module(name: str):
