@@ -30,9 +30,18 @@ def rows(run: Path) -> list[dict[str, str]]:
 
 
 def finished(run: Path, budget: int) -> bool:
-    """Whether the run has trained for `budget` timesteps."""
+    """Whether the run is done: trained for `budget` timesteps, or stopped short of them by
+    its job's `budget.eval_return` (an evaluation at or above it), as `BudgetSpec.spent`, the
+    loop's own test, decides."""
+    from escli.spec import load_spec
+
     progress = rows(run)
-    return bool(progress) and int(progress[-1]["timesteps"]) >= budget
+    if not progress:
+        return False
+    evals = [float(r["eval_return_mean"]) for r in progress if r["eval_return_mean"]]
+    limits = load_spec(rundir.job_file(run)).budget.model_copy(
+        update={"timesteps": budget, "iterations": 0, "wall_seconds": 0.0})
+    return limits.spent(int(progress[-1]["timesteps"]), 0, 0.0, max(evals, default=None)) is not None
 
 
 def advance(job: str, seed: int, out: Path, sets: dict[str, str], timesteps: int,

@@ -113,3 +113,35 @@ def test_a_tiny_queue_trains_evaluates_and_is_written(mh, tmp_path, monkeypatch)
     assert any("--set 'policy.hidden=[]'" in line for line in lines)
     assert sum(line.startswith("| mlp-240* |") for line in lines) == 2  # unfinished: marked
     assert any(line.startswith("| mlp-1000 |") and "not started" in line for line in lines)
+
+
+def _run_with_evaluations(root: Path, eval_return: float | None, rows) -> Path:
+    """A run directory as `es` writes one (job.toml, progress.csv) whose job has
+    `budget.eval_return`, and (timesteps, evaluation or None) rows."""
+    from escli.runlog import ProgressLog
+    from escli.spec import to_toml, validate
+
+    budget = {"timesteps": 1000, **({} if eval_return is None else {"eval_return": eval_return})}
+    run = root / "seed-0"
+    run.mkdir(parents=True)
+    spec = validate({"name": "h", "env": {"id": "Hopper-v5"}, "budget": budget}, "test")
+    (run / "job.toml").write_text(to_toml(spec))
+    log = ProgressLog(run / "progress.csv")
+    log.create()
+    for i, (t, r) in enumerate(rows):
+        log.append({"iteration": i, "timesteps": t, "time_s": float(i),
+                    **({} if r is None else {"eval_return_mean": r})})
+    return run
+
+
+def test_a_docs_run_stopped_by_its_eval_return_is_finished(monkeypatch, tmp_path):
+    """`_generated.finished` (which `evaluate_final` asks): the timesteps budget, or an
+    evaluation at or above the job's `budget.eval_return`; 599.9 is not 600."""
+    monkeypatch.syspath_prepend(str(ROOT / "docs"))
+    from _generated import finished
+
+    assert finished(_run_with_evaluations(tmp_path / "a", 600, [(0, 100), (400, 600)]), 1000)
+    assert not finished(_run_with_evaluations(tmp_path / "b", 600, [(0, 100), (400, 599.9)]), 1000)
+    assert not finished(_run_with_evaluations(tmp_path / "c", None, [(0, 100), (400, 9e9)]), 1000)
+    assert finished(_run_with_evaluations(tmp_path / "d", None, [(0, None), (1000, None)]), 1000)
+    assert not finished(_run_with_evaluations(tmp_path / "e", None, [(0, None), (999, None)]), 1000)
