@@ -220,6 +220,7 @@ def beyond() -> list[str]:
 
 
 HUMANOID_SUMMARY = "Humanoid ("  # humanoid.md's note lines, one sentence per Humanoid job
+HUMANOID_LEAD = "**Humanoid-v5, the paper's headline (section 4.3).**"  # the paragraph's bold start
 
 
 FIGURE1 = ROOT / "docs" / "figure1.md"  # docs/make_figure1.py's page, once written
@@ -240,7 +241,8 @@ def humanoid() -> list[str]:
     if not sentences:
         tuning = humanoid_tuning(HUMANOID_TUNING)
         return [*tuning[:-1], tuning[-1] + figure1] if tuning else []
-    line = " ".join(sentences) + " From [results/report/humanoid.md](results/report/humanoid.md)."
+    line = (f"{HUMANOID_LEAD} " + " ".join(sentences)
+            + " From [results/report/humanoid.md](results/report/humanoid.md).")
     if (REPORT / "figures" / f"{HUMANOID_FIGURE}.png").is_file():
         line += f" ![Humanoid time to a score](results/report/figures/{HUMANOID_FIGURE}.png)"
     stems = list(dict.fromkeys(curve_stem(r["job"], paper.HUMANOID_ID) for r in _rows("humanoid.csv")
@@ -249,7 +251,7 @@ def humanoid() -> list[str]:
         if not humanoid_goal_met(_rows("humanoid.csv")):
             line += (f" The goal, {GOAL_SEEDS} seeds at {paper.HUMANOID_SOLVED:,.0f} within "
                      f"{GOAL_HOURS} hours on 2 "
-                     "cores each, is not met yet:")
+                     "cores each, is not met yet.")
         line += standing + "".join(
             f" ![{s} learning curve](results/report/figures/{s}.png)" for s in stems
             if (REPORT / "figures" / f"{s}.png").is_file())

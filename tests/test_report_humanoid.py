@@ -232,9 +232,9 @@ def test_the_readme_block_has_the_humanoid_sentence_only_with_a_humanoid_run(two
     (report_dir / "humanoid.md").write_bytes((two_seeds / "report" / "humanoid.md").read_bytes())
     figure = report_dir / "figures" / "humanoid-time-to-score.png"  # the shipped report's, if any
     assert update.humanoid() == [
-        "", "Humanoid (humanoid): 1 of 2 seeds reached 6,000, so no median yet (it needs every "
-        "seed); the paper took 198 core-hours on 18 cores (about 11 hours) and 240 on 1,440 (10 "
-        "minutes). From [results/report/humanoid.md](results/report/humanoid.md)."
+        "", f"{update.HUMANOID_LEAD} Humanoid (humanoid): 1 of 2 seeds reached 6,000, so no "
+        "median yet (it needs every seed); the paper took 198 core-hours on 18 cores (about 11 "
+        "hours) and 240 on 1,440 (10 minutes). From [results/report/humanoid.md](results/report/humanoid.md)."
         + (" ![Humanoid time to a score](results/report/figures/humanoid-time-to-score.png)"
            if figure.is_file() else "")]
     with_humanoid = update.block()
@@ -334,7 +334,8 @@ def test_the_humanoid_paragraph_links_figure_1_and_each_humanoid_gif(two_seeds, 
     monkeypatch.setattr(update, "REPORT", report_dir)
     monkeypatch.setattr(update, "FIGURE1", figure1)
     blank, line = update.humanoid()
-    assert blank == "" and line.startswith("Humanoid (humanoid): 1 of 2 seeds reached 6,000")
+    assert blank == "" and line.startswith(
+        f"{update.HUMANOID_LEAD} Humanoid (humanoid): 1 of 2 seeds reached 6,000")
     assert line.endswith("[docs/figure1.md](docs/figure1.md). "
                          "![humanoid-Humanoid-v5](results/report/figures/humanoid-Humanoid-v5.gif)")
     (report_dir / "figures" / "humanoid-Humanoid-v5.gif").unlink()
@@ -353,9 +354,10 @@ def test_with_a_humanoid_page_the_readme_says_the_goal_is_not_met_and_where_each
     monkeypatch.setattr(update, "FIGURE1", tmp_path / "no-figure1.md")
     monkeypatch.setattr(update, "HUMANOID_SEEDS", two_seeds / "humanoid")
     blank, line = update.humanoid()
-    assert blank == "" and line.startswith("Humanoid (humanoid): 1 of 2 seeds reached 6,000")
+    assert blank == "" and line.startswith(
+        f"{update.HUMANOID_LEAD} Humanoid (humanoid): 1 of 2 seeds reached 6,000")
     assert line.endswith(
-        " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is not met yet: Shipped seed 0 "
+        " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is not met yet. Shipped seed 0 "
         "(`python results/table1.py run --table humanoid`) finished at 5.0 M timesteps, its "
         "last evaluation 5,500. Seed 1 is at 3.5 M of 5 M timesteps, its last evaluation 5,200; "
         "a straight line through the second half of its evaluations climbs 3,200 per million "
