@@ -305,7 +305,7 @@ def humanoid_tuning(out: Path) -> list[str]:
         return []
     score, label, variant, budget, m = max(scored, key=lambda x: x[0])
     job = " (`jobs/beyond/humanoid.toml`'s settings)" if variant == mh.CHOSEN else ""
-    return ["", f"**Humanoid-v5** (section 4.3): no seed has finished yet. The best tuning run "
+    return ["", f"{HUMANOID_LEAD} No seed has finished yet. The best tuning run "
             f"so far (seed {mh.SEED}), {label}{job}, scores {score:,.0f} over 10 episodes after "
             f"{budget / 1e6:g} M timesteps, {m['wall_min'] / 60:.1f} hours on 2 cores "
             f"({made_on(mh.run_dir(label, out))}), against the paper's 6,000"

@@ -254,7 +254,7 @@ def test_before_any_humanoid_seed_the_readme_has_the_best_tuning_run(tmp_path, m
     run = update.HUMANOID_TUNING / label / "humanoid" / "seed-100"
     score = json.loads((run / "evaluation.json").read_text(encoding="utf-8"))["return_mean"]
     assert blank == ""
-    assert line.startswith("**Humanoid-v5** (section 4.3): no seed has finished yet.")
+    assert line.startswith(f"{update.HUMANOID_LEAD} No seed has finished yet.")
     assert f"scores {score:,.0f} over 10 episodes" in line
     assert "![Humanoid tuning curves](docs/humanoid-tuning.png)" in line
     readme = update.README.read_text(encoding="utf-8")
@@ -271,7 +271,7 @@ def test_before_any_humanoid_seed_the_tuning_paragraph_links_figure_1(tmp_path, 
     assert "figure1.md" not in update.humanoid()[1]
     figure1.write_text("# Figure 1\n")
     blank, line = update.humanoid()
-    assert blank == "" and line.startswith("**Humanoid-v5** (section 4.3)")
+    assert blank == "" and line.startswith(update.HUMANOID_LEAD)
     assert line.endswith(" The paper's Figure 1 at this machine's scale, 1 worker against 2: "
                          "[docs/figure1.md](docs/figure1.md).")
 
