@@ -248,11 +248,7 @@ def humanoid() -> list[str]:
     stems = list(dict.fromkeys(curve_stem(r["job"], paper.HUMANOID_ID) for r in _rows("humanoid.csv")
                                if r["job"] and not r["job"].startswith("the paper")))
     if standing := humanoid_seeds(HUMANOID_SEEDS):  # each seed's progress and projection
-        if not humanoid_goal_met(_rows("humanoid.csv")):
-            line += (f" The goal, {GOAL_SEEDS} seeds at {paper.HUMANOID_SOLVED:,.0f} within "
-                     f"{GOAL_HOURS} hours on 2 "
-                     "cores each, is not met yet.")
-        line += standing + "".join(
+        line += humanoid_goal_sentence(_rows("humanoid.csv")) + standing + "".join(
             f" ![{s} learning curve](results/report/figures/{s}.png)" for s in stems
             if (REPORT / "figures" / f"{s}.png").is_file())
     line += figure1
@@ -260,16 +256,38 @@ def humanoid() -> list[str]:
     return ["", line + "".join(f" ![{s}](results/report/figures/{s}.gif)" for s in gifs)]
 
 
-GOAL_SEEDS, GOAL_HOURS = 3, 8  # issue 40's goal: 3 of 3 seeds at 6,000, each within 8 hours
+GOAL_SEEDS, GOAL_HOURS, MOONSHOT_HOURS = 3, 8, 4  # issue 40: seeds 0-2 at 6,000, each within 8 hours
+
+
+def _goal_hours(rows: list[dict[str, str]]) -> list[float | None]:
+    """The training hours to 6,000 of humanoid.csv's first GOAL_SEEDS seeds (0-2, fixed before
+    any run; later seeds add to the report, not to the goal), None where one did not reach it;
+    [] while fewer than GOAL_SEEDS seeds are in the report."""
+    seeds = sorted((r for r in rows if r["seed"].isdigit()), key=lambda r: int(r["seed"]))
+    if len(seeds) < GOAL_SEEDS:
+        return []
+    hours = f"{paper.HUMANOID_SOLVED:,.0f}: hours"  # the report's column (text.HUMANOID_COLUMNS)
+    return [None if r[hours] in ("", "—") else float(r[hours]) for r in seeds[:GOAL_SEEDS]]
 
 
 def humanoid_goal_met(rows: list[dict[str, str]]) -> bool:
-    """Whether humanoid.csv's `rows` meet the goal: at least GOAL_SEEDS seeds, every one first
-    evaluated at or above 6,000 within GOAL_HOURS hours of training."""
-    seeds = [r for r in rows if r["seed"].isdigit()]
-    hours = f"{paper.HUMANOID_SOLVED:,.0f}: hours"  # the report's column (text.HUMANOID_COLUMNS)
-    return len(seeds) >= GOAL_SEEDS and all(
-        r[hours] not in ("", "—") and float(r[hours]) <= GOAL_HOURS for r in seeds)
+    """Whether humanoid.csv's `rows` meet the goal: seeds 0-2 each first evaluated at or above
+    6,000 within GOAL_HOURS hours of training."""
+    hours = _goal_hours(rows)
+    return bool(hours) and all(h is not None and h <= GOAL_HOURS for h in hours)
+
+
+def humanoid_goal_sentence(rows: list[dict[str, str]]) -> str:
+    """The README's sentence on the goal: met, with the slowest of seeds 0-2 and how many made
+    the 4-hour moonshot, or not met yet."""
+    goal = (f" The goal, {GOAL_SEEDS} seeds at {paper.HUMANOID_SOLVED:,.0f} within {GOAL_HOURS} "
+            "hours on 2 cores each,")
+    if not humanoid_goal_met(rows):
+        return goal + " is not met yet."
+    hours = _goal_hours(rows)
+    moon = sum(h <= MOONSHOT_HOURS for h in hours)
+    return (goal + f" is met: seeds 0-{GOAL_SEEDS - 1} took {max(hours):.2f} hours at most, and "
+            f"{moon} of {GOAL_SEEDS} were within the {MOONSHOT_HOURS}-hour moonshot.")
 
 
 def _docs_module(name: str):
@@ -315,9 +333,9 @@ def humanoid_tuning(out: Path) -> list[str]:
 
 
 def humanoid_seeds(root: Path) -> str:
-    """Where the shipped seeds below `root` stand (`es status`'s timesteps and last
-    evaluation, and each one's projection), as sentences that follow the tuning run's or the
-    report's; "" where none has started."""
+    """Where the shipped seeds below `root` stand (`es status`'s timesteps, the numerics mode
+    and CPU they were trained on, the last evaluation, and each one's projection), as
+    sentences that follow the tuning run's or the report's; "" where none has started."""
     mh = _make_humanoid()
     out = []
     for i, s in enumerate(statuses(root) if root.is_dir() else []):
@@ -328,7 +346,7 @@ def humanoid_seeds(root: Path) -> str:
         where = (f"finished at {s.timesteps / 1e6:.1f} M timesteps"
                  if s.state == "finished" else
                  f"is at {s.timesteps / 1e6:.1f} M of {s.budget_timesteps / 1e6:g} M timesteps")
-        out.append(f" {who} {where}, its last evaluation {last}"
+        out.append(f" {who} {where} ({made_on(Path(s.run_dir))}), its last evaluation {last}"
                    f"{'' if reached else mh.projected(mh.evaluations(Path(s.run_dir)))}.")
     return "".join(out)
 

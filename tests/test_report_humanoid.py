@@ -40,6 +40,9 @@ def humanoid_run(root: Path, name: str, seed: int, cores: int,
     for i, (t, s, r) in enumerate(rows, start=1):
         log.append({"iteration": i, "timesteps": t, "time_s": s,
                     **({} if r is None else {"eval_return_mean": r})})
+    start = {"event": "start", "iteration": 0,  # as training writes it: mode and CPU
+             "provenance": {"numerics": "portable", "master": {"cpu": "AMD EPYC"}}}
+    (run / "history.jsonl").write_text(json.dumps(start) + "\n")
     machine = {"machine": {"cores": cores, "arch": "x86_64", "system": "Linux"}}
     monkeypatch.setattr(checkpoint, "software", lambda: machine)
     state = ESState.initial(np.zeros(4, dtype=np.float32), 4)
@@ -278,10 +281,10 @@ def test_before_any_humanoid_seed_the_tuning_paragraph_links_figure_1(tmp_path, 
 
 def test_before_any_humanoid_seed_the_readme_says_where_the_shipped_seeds_stand(tmp_path,
                                                                                monkeypatch):
-    """The tuning paragraph ends with each shipped seed's timesteps of its 5 M budget and last
-    evaluation (θ₀'s 100 where none followed), and its projection: seed 0's evaluations 100,
-    300, 400, 500 at 0-3 M climb 100 per M in their second half, reaching 6,000 at 58 M. No
-    shipped seed: nothing."""
+    """The tuning paragraph ends with each shipped seed's timesteps of its 5 M budget, the
+    numerics mode and CPU of its history, its last evaluation (θ₀'s 100 where none followed),
+    and its projection: seed 0's evaluations 100, 300, 400, 500 at 0-3 M climb 100 per M in
+    their second half, reaching 6,000 at 58 M. No shipped seed: nothing."""
     update = _update_readme()
     seeds = tmp_path / "humanoid-beyond"
     humanoid_run(seeds, "humanoid", 0, 2, [(1_000_000, 100.0, 300.0), (2_000_000, 200.0, 400.0),
@@ -289,9 +292,10 @@ def test_before_any_humanoid_seed_the_readme_says_where_the_shipped_seeds_stand(
     humanoid_run(seeds, "humanoid", 1, 2, [(500_000, 50.0, None)], monkeypatch)
     assert update.humanoid_seeds(seeds) == (
         " Shipped seed 0 (`python results/table1.py run --table humanoid`) is at 3.0 M of 5 M "
-        "timesteps, its last evaluation 500; a straight line through the second half of its "
-        "evaluations climbs 100 per million timesteps and would reach 6,000 at about 58 M "
-        "timesteps. Seed 1 is at 0.5 M of 5 M timesteps, its last evaluation 100.")
+        "timesteps (portable on AMD EPYC), its last evaluation 500; a straight line through the "
+        "second half of its evaluations climbs 100 per million timesteps and would reach 6,000 at about 58 M "
+        "timesteps. Seed 1 is at 0.5 M of 5 M timesteps (portable on AMD EPYC), its last "
+        "evaluation 100.")
     assert update.humanoid_seeds(tmp_path / "no-seeds") == ""
 
 
@@ -358,8 +362,9 @@ def test_with_a_humanoid_page_the_readme_says_the_goal_is_not_met_and_where_each
         f"{update.HUMANOID_LEAD} Humanoid (humanoid): 1 of 2 seeds reached 6,000")
     assert line.endswith(
         " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is not met yet. Shipped seed 0 "
-        "(`python results/table1.py run --table humanoid`) finished at 5.0 M timesteps, its "
-        "last evaluation 5,500. Seed 1 is at 3.5 M of 5 M timesteps, its last evaluation 5,200; "
+        "(`python results/table1.py run --table humanoid`) finished at 5.0 M timesteps "
+        "(portable on AMD EPYC), its last evaluation 5,500. Seed 1 is at 3.5 M of 5 M timesteps "
+        "(portable on AMD EPYC), its last evaluation 5,200; "
         "a straight line through the second half of its evaluations climbs 3,200 per million "
         "timesteps and would reach 6,000 at about 3 M timesteps. "
         "![humanoid-Humanoid-v5 learning curve](results/report/figures/humanoid-Humanoid-v5.png)")
@@ -379,3 +384,20 @@ def test_the_humanoid_goal_is_every_one_of_three_seeds_at_6000_within_8_hours():
     assert not update.humanoid_goal_met(rows("7.50", "8.01", "3.10"))
     assert not update.humanoid_goal_met(rows("7.50", "—", "3.10"))
     assert not update.humanoid_goal_met(rows("7.50", "3.10"))  # only two seeds
+    assert update.humanoid_goal_met(rows("7.50", "8.00", "3.10", "—"))  # seed 3: beyond the goal
+    assert not update.humanoid_goal_met(rows("—", "1.00", "1.00", "1.00"))  # seed 0 is in it
+
+
+def test_the_readme_says_the_humanoid_goal_is_met_with_the_slowest_seed_and_the_moonshot():
+    """Seeds 0-2 at 5.15, 1.93 and 2.08 hours: met, 5.15 hours at most, 2 of 3 within 4 hours;
+    a seed 1 past 8 hours: not met yet."""
+    update = _update_readme()
+
+    def rows(*hours):
+        return [{"seed": str(i), "6,000: hours": h} for i, h in enumerate(hours)]
+
+    assert update.humanoid_goal_sentence(rows("5.15", "1.93", "2.08")) == (
+        " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is met: seeds 0-2 took "
+        "5.15 hours at most, and 2 of 3 were within the 4-hour moonshot.")
+    assert update.humanoid_goal_sentence(rows("5.15", "8.20", "2.08")) == (
+        " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is not met yet.")
