@@ -253,7 +253,18 @@ def humanoid() -> list[str]:
             if (REPORT / "figures" / f"{s}.png").is_file())
     line += figure1
     gifs = [s for s in stems if (REPORT / "figures" / f"{s}.gif").is_file()]
-    return ["", line + "".join(f" ![{s}](results/report/figures/{s}.gif)" for s in gifs)]
+    return ["", line + "".join(_gif_said(s) + f" ![{s}](results/report/figures/{s}.gif)"
+                               for s in gifs)]
+
+
+def _gif_said(stem: str) -> str:
+    """What the group's GIF shows, from the report's caption of it (index.md), so a reader
+    knows which θ and episode it is and how long the episode lasted; "" where none."""
+    index = REPORT / "index.md"
+    found = re.search(rf"!\[video: ([^\]]*)\]\(figures/{re.escape(stem)}\.gif",
+                      index.read_text(encoding="utf-8")) if index.is_file() else None
+    return (" The GIF (`es report --videos`' fixed choice: the lowest seed's best θ, episode "
+            f"seed 0) shows {found.group(1)}.") if found else ""
 
 
 GOAL_SEEDS, GOAL_HOURS, MOONSHOT_HOURS = 3, 8, 4  # issue 40: seeds 0-2 at 6,000, each within 8 hours

@@ -346,6 +346,25 @@ def test_the_humanoid_paragraph_links_figure_1_and_each_humanoid_gif(two_seeds, 
     assert update.humanoid()[1].endswith("[docs/figure1.md](docs/figure1.md).")
 
 
+def test_the_readme_says_what_the_humanoid_gif_shows_from_the_reports_caption(
+        two_seeds, tmp_path, monkeypatch):
+    """The report's index.md captions the GIF (`es report --videos`): the README's sentence
+    before the GIF repeats it, so a GIF of a fall says so."""
+    update = _update_readme()
+    report.build(two_seeds)
+    report_dir = two_seeds / "report"
+    (report_dir / "figures" / "humanoid-Humanoid-v5.gif").write_bytes(b"GIF89a")
+    caption = "seed 0, checkpoints/best.npz (iteration 4): steps 1-283 of an episode of 283 steps"
+    index = report_dir / "index.md"
+    index.write_text(index.read_text(encoding="utf-8") + f"\n![video: {caption}]"
+                     f'(figures/humanoid-Humanoid-v5.gif "{caption}")\n', encoding="utf-8")
+    monkeypatch.setattr(update, "REPORT", report_dir)
+    monkeypatch.setattr(update, "FIGURE1", tmp_path / "no-figure1.md")
+    assert update.humanoid()[1].endswith(
+        " The GIF (`es report --videos`' fixed choice: the lowest seed's best θ, episode seed 0) "
+        f"shows {caption}. ![humanoid-Humanoid-v5](results/report/figures/humanoid-Humanoid-v5.gif)")
+
+
 def test_with_a_humanoid_page_the_readme_says_the_goal_is_not_met_and_where_each_seed_stands(
         two_seeds, tmp_path, monkeypatch):
     """The report form: 1 of 2 seeds at 6,000 is short of the goal (3 seeds, each within 8
