@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from escli.reporting import curve_stem, frame_skip_sets, load_run, paper
+from escli.reporting import curve_stem, frame_skip_sets, load_run, paper, videos
 from escli.reporting.figures import HUMANOID_FIGURE
 from escli.reporting.runs import Run, find_runs
 from escli.reporting.tables import first_crossing
@@ -264,7 +264,7 @@ def _gif_said(stem: str) -> str:
     found = re.search(rf"!\[video: ([^\]]*)\]\(figures/{re.escape(stem)}\.gif",
                       index.read_text(encoding="utf-8")) if index.is_file() else None
     return (" The GIF (`es report --videos`' fixed choice: the lowest seed's best θ, episode "
-            f"seed 0) shows {found.group(1)}.") if found else ""
+            f"seed {videos.EPISODE_SEED}) shows {found.group(1)}.") if found else ""
 
 
 GOAL_SEEDS, GOAL_HOURS, MOONSHOT_HOURS = 3, 8, 4  # issue 40: seeds 0-2 at 6,000, each within 8 hours

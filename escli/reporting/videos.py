@@ -13,6 +13,7 @@ from escli.spec import from_toml
 from escli.words import plural
 
 VIDEO_STEPS = 300  # `es report --videos`: steps recorded of one episode per group
+EPISODE_SEED = 0  # the episode's seed: fixed, so the GIF is never a chosen episode
 
 
 def video_runs(groups: Groups, warnings: list[str]) -> dict[tuple[str, str], tuple[Run, Path]]:
@@ -51,7 +52,7 @@ def render_videos(chosen, out_dir: Path, warnings: list[str]) -> dict[str, tuple
         path = out_dir / "figures" / f"{stem}.gif"
         path.parent.mkdir(parents=True, exist_ok=True)
         try:
-            result = evaluate(best, 1, seed=0, recorder=video.Recorder(
+            result = evaluate(best, 1, seed=EPISODE_SEED, recorder=video.Recorder(
                 video.VideoOptions(path, max_steps=VIDEO_STEPS)))
         except CheckpointError as e:
             warnings.append(f"{best}: no video ({e})")
