@@ -26,7 +26,7 @@ from escli.spec import Change, JobSpec
 COLUMNS = (
     "iteration", "timesteps", "frames", "episodes", "time_s",
     "return_mean", "return_std", "return_max", "return_min",
-    "eval_return_mean", "eval_return_std", "eval_len_mean",
+    "eval_return_mean", "eval_return_std", "eval_len_mean", "eval_full_share",
     "episode_len_mean", "episode_cap", "grad_norm", "update_ratio", "theta_norm",
     "dropped_pairs", "obs_count", "steps_per_s", "worker_busy",
 )
@@ -148,14 +148,24 @@ class ProgressLog:
 
     def __init__(self, path: Path):
         self.path = Path(path)
+        self._header: tuple[str, ...] | None = None
 
     def create(self) -> None:
         atomic_write(self.path, (",".join(COLUMNS) + "\n").encode())
+        self._header = COLUMNS
+
+    def header(self) -> tuple[str, ...]:
+        """The file's own columns: `COLUMNS`, or, for a run started before a column was added,
+        the older list, which its rows keep (a resume never rewrites a header)."""
+        if self._header is None:
+            with open(self.path, newline="", encoding="utf-8") as f:
+                self._header = tuple(next(csv.reader(f), COLUMNS))
+        return self._header
 
     def append(self, row: dict[str, Any]) -> None:
         """Append one row and fsync it; if the write fails, cut the file back to its old end
         (so no half row is left) and raise the `OSError`."""
-        line = (",".join(_cell(row.get(c)) for c in COLUMNS) + "\n").encode()
+        line = (",".join(_cell(row.get(c)) for c in self.header()) + "\n").encode()
         with open(self.path, "ab", buffering=0) as f:  # unbuffered: nothing left to flush later
             end = f.tell()
             try:
@@ -174,7 +184,7 @@ class ProgressLog:
         """Keep the header and rows up to `iteration` (rows beyond it are recomputed)."""
         kept = [r for r in self.rows() if int(r["iteration"]) <= iteration]
         out = io.StringIO()
-        writer = csv.DictWriter(out, fieldnames=COLUMNS, lineterminator="\n")
+        writer = csv.DictWriter(out, fieldnames=self.header(), lineterminator="\n")
         writer.writeheader()
         writer.writerows(kept)
         atomic_write(self.path, out.getvalue().encode())

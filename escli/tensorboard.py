@@ -23,7 +23,8 @@ SCALARS = {
     "return_mean": "population/return_mean", "return_max": "population/return_max",
     "return_min": "population/return_min", "episode_len_mean": "population/episode_len_mean",
     "eval_return_mean": "eval/return_mean", "eval_return_std": "eval/return_std",
-    "eval_len_mean": "eval/episode_len_mean", "steps_per_s": "speed/steps_per_s",
+    "eval_len_mean": "eval/episode_len_mean", "eval_full_share": "eval/full_share",
+    "steps_per_s": "speed/steps_per_s",
     "theta_norm": "theta/norm", "grad_norm": "update/grad_norm",
 }
 UPDATE_NORM = "update/norm"  # ‖Δθ‖ = update_ratio × the previous row's ‖θ‖

@@ -24,7 +24,7 @@ import numpy as np
 from escli import es, numerics, rundir, runlock
 from escli.backends import Backend, RolloutConfig, make_backend
 from escli.checkpoint import CheckpointStore, software, version_changes
-from escli.envs import collect_reference_batch, make_env, stepping
+from escli.envs import collect_reference_batch, episode_limit, make_env, stepping
 from escli.errors import (
     DiskError,
     EsError,
@@ -68,7 +68,7 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
         check_available()
     spec = _new_run_numerics(spec, reporter)
     run_dir = check_new_run(spec, out_root)
-    policy, cfg, ref_steps, how = _build(spec)
+    policy, cfg, ref_steps, how, limit = _build(spec)
     state = es.ESState.initial(policy.init_theta(es.init_rng(spec.seed)),
                                policy.obs_dim)
     with _backend(spec, cfg, policy, workers) as backend:
@@ -84,7 +84,7 @@ def start_run(spec: JobSpec, out_root: Path, reporter: Reporter, workers: int | 
                 made = provenance(backend, reporter)
                 record_start(run_dir, made, software(), " ".join(["es", *sys.argv[1:]]), how)
             trainer = Trainer(spec, run_dir, backend, state, Counters(timesteps=ref_steps),
-                              reporter, _policy_arrays(cfg), made)
+                              reporter, _policy_arrays(cfg), made, limit)
             reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers, None, how,
                                    made["numerics"]))
             return trainer.run(initial=True)
@@ -154,7 +154,7 @@ def _resume_locked(run_dir, job, reporter, timesteps, iterations, workers, overr
     if changed:
         reporter.warn(f"{ckpt.path}: made with other versions ({', '.join(changed)}); the run "
                       "continues, but θ may differ from an uninterrupted run's")
-    policy, cfg, _, how = _build(spec, ckpt.reference_batch)
+    policy, cfg, _, how, limit = _build(spec, ckpt.reference_batch)
     if ckpt.state.theta_d.shape != (policy.num_params,):
         raise SpecError(f"{ckpt.path}: θ has {ckpt.state.theta_d.size} parameters but "
                         f"{job} describes a policy with {policy.num_params}")
@@ -169,7 +169,7 @@ def _resume_locked(run_dir, job, reporter, timesteps, iterations, workers, overr
             log = ProgressLog(rundir.progress_file(run_dir))
             log.truncate_after(ckpt.state.iteration)
         trainer = Trainer(spec, run_dir, backend, ckpt.state, Counters(**ckpt.counters), reporter,
-                          _policy_arrays(cfg), made)
+                          _policy_arrays(cfg), made, limit)
         reporter.start(RunInfo(run_dir, spec, policy.num_params, backend.workers,
                                ckpt.state.iteration, how, made["numerics"]))
         # stopped during θ0's evaluation: iteration 0 is checkpointed but row 0 never written
@@ -255,12 +255,13 @@ def _refuse_existing(run_dir: Path) -> None:
 
 def _build(spec: JobSpec, reference_batch: np.ndarray | None = None):
     """The policy (for sizes and θ₀), the workers' config, the environment steps spent
-    collecting a VBN reference batch (0 if none was needed or it was given), and how rollouts
-    will step the environment (`envs.stepping`)."""
+    collecting a VBN reference batch (0 if none was needed or it was given), how rollouts
+    will step the environment (`envs.stepping`) and the environment's own episode limit
+    (steps; None if it has none), which an evaluation episode that stays up reaches."""
     env = make_env(spec.env)
     steps = 0
     try:
-        how = stepping(env, spec.env)
+        how, limit = stepping(env, spec.env), episode_limit(env)
         if spec.policy.needs_reference_batch and reference_batch is None:
             rng = es.reference_batch_rng(spec.seed)
             reference_batch, steps = collect_reference_batch(
@@ -274,7 +275,7 @@ def _build(spec: JobSpec, reference_batch: np.ndarray | None = None):
                         f"policy's {policy.num_params} parameters")
     cfg = RolloutConfig(spec.env, spec.policy, spec.es.sigma, spec.es.noise_seed,
                         spec.es.noise_table_size, reference_batch, spec.es.noise_cache)
-    return policy, cfg, steps, how
+    return policy, cfg, steps, how, limit
 
 
 def _policy_arrays(cfg: RolloutConfig) -> dict[str, np.ndarray]:
@@ -322,6 +323,7 @@ class Evaluated:
     lengths_m: np.ndarray
     finite_m: np.ndarray  # the finite returns, which the mean is taken over
     improved: bool  # a new best evaluation (best.npz is rewritten)
+    limit: int | None = None  # the environment's own episode limit, in steps
 
     @property
     def non_finite(self) -> int:
@@ -331,7 +333,9 @@ class Evaluated:
         nan = math.nan
         return {"eval_return_mean": float(self.finite_m.mean()) if self.finite_m.size else nan,
                 "eval_return_std": float(self.finite_m.std()) if self.finite_m.size else nan,
-                "eval_len_mean": float(self.lengths_m.mean())}
+                "eval_len_mean": float(self.lengths_m.mean()),
+                "eval_full_share": (None if self.limit is None
+                                    else float(np.mean(self.lengths_m >= self.limit)))}
 
 
 class Trainer:
@@ -339,8 +343,9 @@ class Trainer:
 
     def __init__(self, spec: JobSpec, run_dir: Path, backend: Backend, state: es.ESState,
                  counters: Counters, reporter: Reporter, policy_arrays: dict[str, np.ndarray],
-                 provenance: dict[str, Any] | None = None):
+                 provenance: dict[str, Any] | None = None, episode_limit: int | None = None):
         self.spec, self.run_dir, self.backend, self.reporter = spec, run_dir, backend, reporter
+        self.episode_limit = episode_limit  # evaluations report the share that reach it
         self.policy_arrays, self.provenance = policy_arrays, provenance
         self.state, self.counters = state, counters
         self.strategy = es.Strategy.of(spec.es, spec.seed, backend.noise)
@@ -473,7 +478,7 @@ class Trainer:
             c.best_eval is None or not math.isfinite(c.best_eval) or c.last_eval > c.best_eval)
         if improved:  # the one place the best evaluation is tracked
             c.best_eval, c.best_iteration = c.last_eval, i
-        return Evaluated(returns_m, lengths_m, finite_m, improved)
+        return Evaluated(returns_m, lengths_m, finite_m, improved, self.episode_limit)
 
     def _row(self, st: es.ESState, c: Counters, evaluated: Evaluated | None, steps: int,
              seconds: float, told: es.Tell | None = None, info: es.UpdateInfo | None = None,

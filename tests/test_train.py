@@ -235,3 +235,47 @@ def test_a_run_stops_at_its_first_evaluation_at_or_above_eval_return(tmp_path, r
     assert final(run)[1] == plain[:k]
     assert run_status(run).state == "finished"
     assert resume_run(run, reporter, iterations=10).iterations == k
+
+
+def test_evaluations_record_the_share_of_episodes_that_reach_the_time_limit(tmp_path, reporter):
+    """`eval_full_share`, hand-computed from the episode lengths and the env's limit: 2 of 4
+    episodes at the limit of 3 steps is 0.5; a run on CartPole-v1 (limit 500) logs it."""
+    from escli.training import Evaluated
+
+    lengths = np.array([3, 1, 3, 2])
+    got = Evaluated(np.zeros(4), lengths, np.zeros(4), False, 3).columns()["eval_full_share"]
+    assert got == 0.5
+    assert Evaluated(np.zeros(4), lengths, np.zeros(4), False).columns()["eval_full_share"] is None
+    spec = small_spec(env={"id": "CartPole-v1"}, policy={"action": "categorical"},
+                      workers={"backend": "serial"}, eval={"every": 2, "episodes": 3})
+    start_run(spec, tmp_path, reporter)
+    for r in ProgressLog(run_dir_for(spec, tmp_path) / "progress.csv").rows():
+        if r["eval_return_mean"]:
+            share = float(r["eval_full_share"])  # k of the 3 episodes
+            assert round(share * 3, 9) in (0, 1, 2, 3)
+            assert (share == 1) == (float(r["eval_len_mean"]) == 500)
+        else:
+            assert r["eval_full_share"] == ""
+
+
+def test_a_run_started_before_a_column_existed_keeps_its_header(tmp_path, reporter):
+    """A progress.csv without `eval_full_share` (a run from before it) resumes with its own
+    header: every row has as many cells as the header, and the old rows are unchanged."""
+    import csv
+
+    spec = small_spec(budget={"iterations": 2})
+    start_run(spec, tmp_path, reporter)
+    run = run_dir_for(spec, tmp_path)
+    path = run / "progress.csv"
+    with open(path, newline="", encoding="utf-8") as f:
+        old = [{k: v for k, v in r.items() if k != "eval_full_share"} for r in csv.DictReader(f)]
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, fieldnames=list(old[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(old)
+    resume_run(run, reporter, iterations=4)
+    with open(path, newline="", encoding="utf-8") as f:
+        table = list(csv.reader(f))
+    assert table[0] == list(old[0]) and {len(row) for row in table} == {len(table[0])}
+    assert [dict(zip(table[0], row, strict=True)) for row in table[1:len(old) + 1]] == old
+    assert len(table) == 1 + 5
