@@ -4,7 +4,7 @@ on its own for objectives that are not environments. Exported from `escli` (docs
     import escli
     run = escli.train("jobs/hopper.toml", seed=3, timesteps=1_000_000)    # a RunResult
     escli.evaluate(run.run_dir, episodes=10).return_mean
-    escli.report("results")
+    escli.report("runs")
 
 Errors are the `escli.EsError` family, as the CLI's one red line.
 """
@@ -52,13 +52,14 @@ def _reporters(reporter: Reporter | Callable[[], AbstractContextManager[Reporter
 
 
 def train(job: Path | str | JobSpec, *, seed: int | None = None, seeds: Sequence[int] | None = None,
-          out: Path | str = "results", workers: int | None = None, timesteps: int | None = None,
+          out: Path | str = "runs", workers: int | None = None, timesteps: int | None = None,
           backend: str | None = None, address: str | None = None, overrides: Sequence[str] = (),
           tensorboard: bool = False, reporter: Any = None) -> RunResult | list[RunResult]:
     """`es train`: a job file (or a loaded `JobSpec`) into `out/<name>/seed-<seed>/`. `seeds`
     gives a list of results, one run per seed; otherwise one. `overrides` are `--set` items;
     `reporter` a `runlog.Reporter` (or a factory of context managers giving one)."""
     from escli.envs import resolve_module
+    from escli.jobs import resolve
     from escli.spec import load_spec, override
     from escli.training import start_runs
 
@@ -70,7 +71,8 @@ def train(job: Path | str | JobSpec, *, seed: int | None = None, seeds: Sequence
     if isinstance(job, JobSpec):
         spec = override(job, [*overrides, *extra]) if overrides or extra else job
     else:
-        spec = resolve_module(load_spec(Path(job), [*overrides, *extra]), Path(job))
+        path = resolve(job)  # a file, or a packaged job's name
+        spec = resolve_module(load_spec(path, [*overrides, *extra]), path)
     run_seeds = list(seeds) if seeds is not None else [spec.seed if seed is None else seed]
     results = [RunResult.of(s) for s in start_runs(spec, run_seeds, Path(out),
                                                      _reporters(reporter), workers=workers)]
@@ -117,13 +119,28 @@ def evaluate(checkpoint: Path | str, *, episodes: int = 10, seed: int = 0, save:
     return result
 
 
-def report(results_dir: Path | str = "results", *, out: Path | str | None = None,
+def report(results_dir: Path | str = "runs", *, out: Path | str | None = None,
            videos: bool = False, complete: bool = False, command: str = "escli.report()"):
     """`es report`: Tables 1 and 2 and the curves; returns a `report.Report`."""
     from escli.reporting import build
 
     return build(Path(results_dir), Path(out) if out is not None else None, command=command,
                  videos=videos, complete=complete)
+
+
+def jobs():
+    """`es jobs`: every packaged job as a `jobs.JobEntry` (name, env, policy, population,
+    budget, what it is for)."""
+    from escli import jobs as _jobs
+
+    return _jobs.catalogue()
+
+
+def job_text(name: str) -> str:
+    """`es jobs show NAME`: a packaged job's TOML, header included."""
+    from escli import jobs as _jobs
+
+    return _jobs.resolve(name).read_text(encoding="utf-8")
 
 
 def backend_overrides(backend: str | None, address: str | None) -> list[str]:

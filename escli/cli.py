@@ -86,7 +86,9 @@ def parse_seeds(text: str) -> list[int]:
 @app.command()
 @_handled
 def train(
-    job: Annotated[Path, typer.Argument(help="TOML job spec, e.g. jobs/hopper.toml.")],
+    job: Annotated[Path, typer.Argument(
+        help="A job file, or a packaged job's name (`es jobs` lists them): hopper, "
+        "beyond/humanoid, atari/pong.")],
     seed: Annotated[int | None, typer.Option(help="Run seed (overrides the spec's `seed`).")] = None,
     seeds: Annotated[str | None, typer.Option(
         help="Several seeds, run one after another, each into its own seed-<N> directory: "
@@ -96,7 +98,7 @@ def train(
     timesteps: Annotated[int | None, typer.Option(
         help="Timestep budget (overrides `budget.timesteps`).")] = None,
     out: Annotated[Path, typer.Option(
-        help="Results root; the run goes to OUT/<name>/seed-<seed>/.")] = Path("results"),
+        help="Runs root; the run goes to OUT/<name>/seed-<seed>/.")] = Path("runs"),
     backend: Annotated[str | None, typer.Option(
         help="Rollout backend: local, serial or ray (overrides `workers.backend`).")] = None,
     address: Annotated[str | None, typer.Option(
@@ -204,7 +206,7 @@ def evaluate(
 @_handled
 def report(
     results_dir: Annotated[Path, typer.Argument(
-        help="Directory searched for runs (job.toml + progress.csv).")] = Path("results"),
+        help="Directory searched for runs (job.toml + progress.csv).")] = Path("runs"),
     out: Annotated[Path | None, typer.Option(
         help="Where to write the report (default: RESULTS_DIR/report).")] = None,
     videos: Annotated[bool, typer.Option(
@@ -239,7 +241,8 @@ def report(
 @app.command()
 @_handled
 def sweep(
-    job: Annotated[Path, typer.Argument(help="TOML job spec, e.g. jobs/pong.toml.")],
+    job: Annotated[Path, typer.Argument(
+        help="A job file, or a packaged job's name, e.g. pong.")],
     grid: Annotated[list[str], typer.Option(
         help="A spec key and its values, e.g. --grid es.learning_rate=0.003,0.01 (repeatable; "
         "every combination is trained).")],
@@ -261,10 +264,12 @@ def sweep(
     """Train every combination of a grid × seeds (again: continues what is unfinished), then a
     table of each setting's final evaluation over seeds."""
     from escli.envs import resolve_module
+    from escli.jobs import resolve
     from escli.spec import load_spec
     from escli.sweep import run_sweep
 
     budget = [f"budget.timesteps={timesteps}"] if timesteps is not None else []
+    job = resolve(job)
     spec = resolve_module(load_spec(job, [*(set_ or []), *budget]), job)
     run_sweep(spec, grid, parse_seeds(seeds), out, lambda: _reporter(quiet), target=target,
               workers=workers, warn=lambda m: _err.print(Text(f"warning: {m}", style="yellow")))
@@ -275,7 +280,7 @@ def sweep(
 @_handled
 def status(
     results_dir: Annotated[Path, typer.Argument(
-        help="Directory searched for runs (job.toml + progress.csv).")] = Path("results"),
+        help="Directory searched for runs (job.toml + progress.csv).")] = Path("runs"),
     json_: Annotated[bool, typer.Option(
         "--json", help="Print one JSON list (one object per run) instead of the table.")] = False,
 ) -> None:
@@ -305,6 +310,44 @@ def status(
                       f"{duration(r.seconds_since_write)} ago", duration(r.eta_seconds),
                       r.made_on, r.retrain_here)
     _print_whole(table)
+
+
+jobs_app = typer.Typer(help="The job files that ship with es: list them, or print one to copy "
+                       "and edit.", invoke_without_command=True, no_args_is_help=False)
+app.add_typer(jobs_app, name="jobs")
+
+
+@jobs_app.callback()
+@_handled
+def jobs(ctx: typer.Context) -> None:
+    """List the packaged jobs: name, environment, policy, population, budget and what each is
+    for. `es train NAME` trains one; `es jobs show NAME` prints its TOML."""
+    if ctx.invoked_subcommand is not None:
+        return
+    from rich.table import Table as RichTable
+
+    from escli import api
+
+    entries = api.jobs()
+    table = RichTable(title=f"{plural(len(entries), 'packaged job')} (es train NAME)")
+    for column in ("name", "env", "policy", "pairs", "budget", "what it is for"):
+        table.add_column(column, no_wrap=column != "what it is for")
+    for e in entries:
+        table.add_row(e.name, e.env, e.policy, str(e.population), e.budget, e.about)
+    _print_whole(table)
+
+
+@jobs_app.command("show")
+@_handled
+def jobs_show(
+    name: Annotated[str, typer.Argument(help="A packaged job's name, e.g. hopper or "
+                                        "beyond/humanoid.")],
+) -> None:
+    """Print a packaged job's TOML, header included: `es jobs show hopper > my.toml`, edit,
+    then `es train my.toml`."""
+    from escli import api
+
+    typer.echo(api.job_text(name), nl=False)
 
 
 def _version(value: bool) -> None:
