@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from escli import numerics, rundir
-from escli.checkpoint import Checkpoint, CheckpointStore, load
+from escli.checkpoint import BEST, Checkpoint, CheckpointStore, load
 from escli.envs import make_rollout_env
 from escli.errors import CheckpointError, UsageError
 from escli.interrupts import write_errors
@@ -64,11 +64,16 @@ class Evaluation:
 
 
 def find_checkpoint(path: Path, warn=lambda msg: None) -> Checkpoint:
-    """A checkpoint file, or a run directory's newest valid checkpoint."""
+    """A checkpoint file, or a run directory's newest valid checkpoint: its `best.npz` where it
+    keeps no periodic one (a shipped run slimmed to what evaluation needs)."""
     path = Path(path)
     if path.is_dir():
         directory = rundir.checkpoint_dir(path) if rundir.checkpoint_dir(path).is_dir() else path
-        return CheckpointStore(directory, keep=1).latest(warn)
+        store = CheckpointStore(directory, keep=1)
+        if not store.periodic() and (directory / BEST).is_file():
+            warn(f"{directory}: no periodic checkpoint; evaluating {BEST}")
+            return load(directory / BEST)
+        return store.latest(warn)
     if not path.exists():  # a path the user typed: a usage error (2), as every other one
         raise UsageError(f"--checkpoint {path}: no such checkpoint file or run directory")
     return load(path)

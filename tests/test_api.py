@@ -42,6 +42,10 @@ def test_train_resume_evaluate_report_from_python(tmp_path):
     ev = escli.evaluate(run.run_dir, episodes=2, said=lines.append)
     assert isinstance(ev, escli.Evaluation) and len(ev.returns) == 2 and ev.iteration == 3
     assert lines == [f"wrote {run.run_dir.resolve() / 'evaluation.json'}"]
+    for periodic in (run.run_dir / "checkpoints").glob("ckpt-*.npz"):  # a run slimmed to best.npz
+        periodic.unlink()
+    best = escli.evaluate(run.run_dir, episodes=1, said=lines.append)
+    assert best.checkpoint.name == "best.npz" and "no periodic checkpoint" in lines[1]
     report = escli.report(tmp_path / "runs")
     assert isinstance(report, escli.Report) and (tmp_path / "runs" / "report" / "index.md").is_file()
     both = escli.train(job, seeds=[1, 2], out=tmp_path / "runs")
