@@ -207,6 +207,9 @@ class BudgetSpec(_Table):
                                       "whose mean return (the environment's own reward) is at "
                                       "or above this; none by default. Not a budget of its own: "
                                       "one of the three above must also be set")
+    eval_streak: int = Field(1, ge=1, description="with `eval_return`: stop only once this many "
+                             "evaluations in a row are at or above it (1: the first such "
+                             "evaluation), so one lucky evaluation does not end a run")
 
     @model_validator(mode="after")
     def _check(self) -> BudgetSpec:
@@ -214,11 +217,20 @@ class BudgetSpec(_Table):
             raise ValueError("timesteps: set at least one of timesteps, iterations, wall_seconds")
         return self
 
+    def held(self, evals: Sequence[float]) -> float | None:
+        """The best score the evaluation means `evals` (in order) held for `eval_streak`
+        evaluations in a row: the largest window minimum (the best evaluation for a streak of
+        1); None with fewer evaluations than that."""
+        k = self.eval_streak
+        if len(evals) < k:
+            return None
+        return max(min(evals[i:i + k]) for i in range(len(evals) - k + 1))
+
     def spent(self, timesteps: int, iterations: int, seconds: float,
               best_eval: float | None) -> str | None:
         """Why a run with these totals is done (the first limit reached), or None: the one
         place the loop, `es status` and `es sweep` decide it. `best_eval`: the best evaluation
-        mean so far (None: none yet)."""
+        mean held for `eval_streak` evaluations in a row so far (`held`; None: none yet)."""
         if self.timesteps and timesteps >= self.timesteps:
             return f"timesteps budget ({self.timesteps})"
         if self.iterations and iterations >= self.iterations:
@@ -227,7 +239,8 @@ class BudgetSpec(_Table):
             return f"wall-clock budget ({self.wall_seconds:g} s)"
         if (self.eval_return is not None and best_eval is not None
                 and best_eval >= self.eval_return):
-            return f"evaluation return {best_eval:.1f} ≥ {self.eval_return:g}"
+            streak = f" in {self.eval_streak} evaluations in a row" if self.eval_streak > 1 else ""
+            return f"evaluation return {best_eval:.1f} ≥ {self.eval_return:g}{streak}"
         return None
 
 

@@ -43,6 +43,7 @@ class RunStatus:
     writer: dict[str, Any] | None  # the lock's holder: pid, host, since, command
     made_on: str = "native on unrecorded"  # numerics modes and CPUs (`runlog.made_on`)
     retrain_here: str = "unknown"  # what retraining it from job.toml gives on this CPU
+    held_eval: float | None = None  # the best held for budget.eval_streak evaluations in a row
 
     @property
     def fraction(self) -> float | None:
@@ -72,8 +73,7 @@ def run_status(run_dir: Path, now: float | None = None) -> RunStatus:
              and math.isfinite(v)]
     iteration, timesteps = int(last.get("iteration") or 0), int(last.get("timesteps") or 0)
     b = spec.budget
-    spent = b.spent(timesteps, iteration, _float(last, "time_s") or 0.0,
-                    max(evals) if evals else None)
+    spent = b.spent(timesteps, iteration, _float(last, "time_s") or 0.0, b.held(evals))
     writer = runlock.holder(run_dir)
     state = "running" if writer is not None else "finished" if spent else "stopped"
     now = time.time() if now is None else now
@@ -85,7 +85,8 @@ def run_status(run_dir: Path, now: float | None = None) -> RunStatus:
         best_eval=max(evals) if evals else None, steps_per_s=_float(last, "steps_per_s"),
         seconds_since_write=max(now - os.stat(progress).st_mtime, 0.0),
         eta_seconds=_eta(rows, b.timesteps, b.iterations) if state == "running" else None,
-        writer=writer or None, made_on=str(made), retrain_here=made.retrain(numerics.host()))
+        writer=writer or None, made_on=str(made), retrain_here=made.retrain(numerics.host()),
+        held_eval=b.held(evals))
 
 
 def _eta(rows: list[dict[str, str]], budget_timesteps: int, budget_iterations: int

@@ -135,7 +135,7 @@ def spent(run: Path, spec: JobSpec) -> bool:
     """Whether `run` has spent the sweep's budget (`spec.budget`)."""
     st = run_status(run)
     return st.state != "running" and spec.budget.spent(
-        st.timesteps, st.iteration, 0.0, st.best_eval) is not None
+        st.timesteps, st.iteration, 0.0, st.held_eval) is not None
 
 
 def _evaluates(spec: JobSpec) -> bool:

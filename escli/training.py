@@ -358,8 +358,11 @@ class Trainer:
         self._clock = time.monotonic() - counters.time_s
         self.signals = StopSignals()
         # a view of progress.csv, rebuilt from its rows so far (a resume has just cut them back)
-        self.tensorboard = (TensorBoardLog(run_dir, self.log.rows()) if spec.log.tensorboard
-                            else None)
+        rows = self.log.rows()
+        self.tensorboard = TensorBoardLog(run_dir, rows) if spec.log.tensorboard else None
+        # the evaluation means so far, in order: what `budget.eval_streak` is judged on
+        self.evals = [float(r["eval_return_mean"]) for r in rows
+                      if r["eval_return_mean"] and math.isfinite(float(r["eval_return_mean"]))]
 
     def run(self, initial: bool = False) -> Summary:
         """Iterate until a budget ends; `initial`: first evaluate θ0 (if the spec asks) and
@@ -412,7 +415,7 @@ class Trainer:
     def stop_reason(self) -> str | None:
         c = self.counters
         return self.spec.budget.spent(c.timesteps, self.state.iteration, self._elapsed(),
-                                      c.best_eval)
+                                      self.spec.budget.held(self.evals))
 
     def step(self) -> None:
         """One iteration: ask, run the pairs, tell, maybe evaluate θ, log, checkpoint.
@@ -474,6 +477,8 @@ class Trainer:
         finite_m = returns_m[np.isfinite(returns_m)]
         c.last_eval = float(finite_m.mean()) if finite_m.size else math.nan
         c.last_eval_iteration = i
+        if math.isfinite(c.last_eval):
+            self.evals.append(c.last_eval)
         improved = math.isfinite(c.last_eval) and (
             c.best_eval is None or not math.isfinite(c.best_eval) or c.last_eval > c.best_eval)
         if improved:  # the one place the best evaluation is tracked

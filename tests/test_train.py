@@ -279,3 +279,35 @@ def test_a_run_started_before_a_column_existed_keeps_its_header(tmp_path, report
     assert table[0] == list(old[0]) and {len(row) for row in table} == {len(table[0])}
     assert [dict(zip(table[0], row, strict=True)) for row in table[1:len(old) + 1]] == old
     assert len(table) == 1 + 5
+
+
+def test_held_is_the_best_score_kept_for_eval_streak_evaluations_in_a_row():
+    """Hand-computed: [5, 9, 7, 3, 8] holds 9 for one evaluation, 7 for two (9, 7), 5 for
+    three (5, 9, 7), 3 for five; too few evaluations hold nothing."""
+    evals = [5.0, 9.0, 7.0, 3.0, 8.0]
+    held = {k: small_spec(budget={"eval_return": 6, "eval_streak": k}).budget.held(evals)
+            for k in (1, 2, 3, 5, 6)}
+    assert held == {1: 9.0, 2: 7.0, 3: 5.0, 5: 3.0, 6: None}
+
+
+def test_a_run_with_an_eval_streak_stops_at_its_first_streak_at_or_above_eval_return(
+        tmp_path, reporter):
+    """eval_streak = 2: the run stops right after the first two evaluations in a row at or
+    above the target, with the rows of the run without it; `es status` calls it finished."""
+    from escli.status import run_status
+
+    base = dict(budget={"iterations": 8}, eval={"every": 1, "episodes": 1, "initial": False},
+                workers={"backend": "serial"})
+    start_run(small_spec(**base), tmp_path / "plain", reporter)
+    plain = final(run_dir_for(small_spec(**base), tmp_path / "plain"))[1]
+    evals = [float(r["eval_return_mean"]) for r in plain]  # iterations 1, …, 8
+    target = max(min(evals[i], evals[i + 1]) for i in range(5))  # held at or before iteration 6
+    k = next(i for i in range(7) if min(evals[i], evals[i + 1]) >= target) + 2
+    spec = small_spec(**{**base, "budget": {"iterations": 8, "eval_return": target,
+                                             "eval_streak": 2}})
+    summary = start_run(spec, tmp_path / "streak", reporter)
+    run = run_dir_for(spec, tmp_path / "streak")
+    assert summary.iterations == k and "2 evaluations in a row" in summary.stopped_by
+    assert final(run)[1] == plain[:k]
+    assert run_status(run).state == "finished"
+    assert resume_run(run, reporter, iterations=10).iterations == k

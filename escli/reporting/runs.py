@@ -109,8 +109,8 @@ def load_run(run_dir: Path) -> Run:
     made = made_on(run_dir)
     evaluations = Series.of(rows, "eval_return_mean")
     timesteps, time_s = int(last["timesteps"] or 0), float(last["time_s"] or 0.0)
-    best = float(evaluations.values_k.max()) if evaluations.values_k.size else None
-    spent = spec.budget.spent(timesteps, int(last.get("iteration") or 0), time_s, best)
+    held = spec.budget.held([float(v) for v in evaluations.values_k if np.isfinite(v)])
+    spent = spec.budget.spent(timesteps, int(last.get("iteration") or 0), time_s, held)
     return Run(run_dir=run_dir, name=spec.name, env_id=spec.env.id, seed=spec.seed,
                evaluations=evaluations,
                population=Series.of(rows, "return_mean"), evaluation=evaluation,
