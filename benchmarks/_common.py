@@ -6,6 +6,7 @@ import datetime as dt
 import json
 import os
 import platform
+import re
 import statistics
 import time
 from pathlib import Path
@@ -13,6 +14,12 @@ from pathlib import Path
 from escli.numerics import cpu_model
 
 RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def shown_command(command: str) -> str:
+    """A recorded command (a result file's "command") as it is run now: a record made when the
+    scripts ran as files (`python benchmarks/NAME.py ...`) shows `python -m benchmarks.NAME ...`."""
+    return re.sub(r"^python benchmarks/(\w+)\.py\b", r"python -m benchmarks.\1", command)
 
 
 def machine() -> dict:

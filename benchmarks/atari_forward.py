@@ -2,29 +2,26 @@
 numpy reference implementation (a loop over output positions) in the same run; also the VBN
 statistics cost per episode and the gradient step's share of a capped iteration.
 
-    python benchmarks/atari_forward.py [--steps 300] [--population 20] [--smoke]
+    python -m benchmarks.atari_forward [--steps 300] [--population 20] [--smoke]
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save, timed  # noqa: E402
-
+from benchmarks._common import print_table, save, timed
 from escli.envs import (
-    collect_reference_batch,  # noqa: E402
-    make_env,  # noqa: E402
+    collect_reference_batch,
+    make_env,
 )
-from escli.es import estimate_gradient  # noqa: E402
-from escli.noise import NoiseTable  # noqa: E402
-from escli.policies import make_head  # noqa: E402
-from escli.policies.cnn import CNNPolicy  # noqa: E402
-from escli.spec import EnvSpec, PolicySpec  # noqa: E402
+from escli.es import estimate_gradient
+from escli.noise import NoiseTable
+from escli.policies import make_head
+from escli.policies.cnn import CNNPolicy
+from escli.spec import EnvSpec, PolicySpec
 
 
 def reference_logits(policy: CNNPolicy, obs_chw: np.ndarray) -> np.ndarray:
@@ -88,7 +85,7 @@ def main() -> None:
     print(f"gradient step, {args.population} pairs x {dim:,} params: {grad * 1e3:.1f} ms = "
           f"{100 * grad / forwards:.3f}% of the policy forwards of one capped iteration "
           f"({forwards:.0f} s)")
-    save("atari_forward", " ".join(["python benchmarks/atari_forward.py", *sys.argv[1:]]), rows,
+    save("atari_forward", " ".join(["python -m benchmarks.atari_forward", *sys.argv[1:]]), rows,
          "ours / reference forward passes per second (worst case)", min(speedups), args.smoke)
 
 

@@ -7,24 +7,20 @@ hits both; each direct run is compared with the mean of its two neighbours. No p
 measures the environment side of an agent step only (tests/test_atari_direct.py shows the two
 give the same frames bit for bit).
 
-    python benchmarks/atari_preprocessing.py [--seconds S] [--rounds R] [--smoke]
+    python -m benchmarks.atari_preprocessing [--seconds S] [--rounds R] [--smoke]
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save, vs_neighbours  # noqa: E402
-
-from escli.envs import make_env, make_rollout_env  # noqa: E402
-from escli.spec import EnvSpec  # noqa: E402
+from benchmarks._common import print_table, save, vs_neighbours
+from escli.envs import make_env, make_rollout_env
+from escli.spec import EnvSpec
 
 SPEC = EnvSpec(id="ALE/Pong-v5")
 
@@ -63,7 +59,7 @@ def main() -> None:
              "rounds (min-max)": f"{min(got):.3f}-{max(got):.3f}"}]
     print_table(rows)
     save("atari_preprocessing",
-         f"python benchmarks/atari_preprocessing.py --seconds {a.seconds:g} --rounds {a.rounds}",
+         f"python -m benchmarks.atari_preprocessing --seconds {a.seconds:g} --rounds {a.rounds}",
          rows, "direct/gymnasium agent steps/s, Pong (median of rounds)",
          statistics.median(got), a.smoke)
 

@@ -11,7 +11,7 @@ fails if any return or length differs): with every seeded reset reloading the RO
 `AtariEnv.reset` does, and with `AtariDirect`'s restored resets (`atari.SeededReset`). The ratio
 is the agent steps/s of the second over the first.
 
-    python benchmarks/atari_step_costs.py [--episodes 24] [--rounds 2] [--smoke]
+    python -m benchmarks.atari_step_costs [--episodes 24] [--rounds 2] [--smoke]
 """
 
 from __future__ import annotations
@@ -20,15 +20,13 @@ import argparse
 import os
 import sys
 import time
-from pathlib import Path
 
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # as a worker runs
     os.environ[_var] = "1"
 import numpy as np  # noqa: E402  (after the thread settings, which numpy reads on import)
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save  # noqa: E402
-from atari_throughput import _setup, job_spec  # noqa: E402
+from benchmarks._common import print_table, save  # noqa: E402
+from benchmarks.atari_throughput import _setup, job_spec  # noqa: E402
 
 clock = time.perf_counter
 
@@ -129,7 +127,7 @@ def main() -> None:
     print(f"{episodes} episodes × {rounds} rounds per mode, {n:,} agent steps each, the same "
           "episodes in both")
     print_table(rows)
-    save("atari_step_costs", " ".join(["python", "benchmarks/atari_step_costs.py", *sys.argv[1:]]),
+    save("atari_step_costs", " ".join(["python", "-m", "benchmarks.atari_step_costs", *sys.argv[1:]]),
          rows, "agent steps/s, restored resets over ROM reloads",
          totals["reload"]["rollout"] / totals["restore"]["rollout"], a.smoke)
 

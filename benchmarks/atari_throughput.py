@@ -21,7 +21,7 @@ The machine's speed drifts, so each es run sits between two runs of each of the 
 B R E B R E … B R, and is compared with the mean of its neighbours; figures are medians of
 rounds.
 
-    python benchmarks/atari_throughput.py [--seconds 60] [--rounds 3] [--workers 2] [--smoke]
+    python -m benchmarks.atari_throughput [--seconds 60] [--rounds 3] [--workers 2] [--smoke]
 """
 
 from __future__ import annotations
@@ -35,8 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, process_rate, save, steady_rate, vs_neighbours  # noqa: E402
+from benchmarks._common import print_table, process_rate, save, steady_rate, vs_neighbours
 
 ROOT = Path(__file__).resolve().parent.parent
 JOB = ROOT / "jobs" / "pong.toml"
@@ -194,7 +193,7 @@ def main() -> None:
              "es/before rounds": f"{min(vs_before):.3f}-{max(vs_before):.3f}",
              "es/raw": f"{statistics.median(vs_raw):.3f}"}]
     print_table(rows)
-    save("atari_throughput", " ".join(["python benchmarks/atari_throughput.py", *sys.argv[1:]]),
+    save("atari_throughput", " ".join(["python -m benchmarks.atari_throughput", *sys.argv[1:]]),
          rows, "es/before agent steps/s, Pong, W=2 (median of rounds)",
          statistics.median(vs_before), a.smoke)
 

@@ -14,7 +14,7 @@ with the mean of its two neighbours, the median over rounds reported:
   pairs) with 2 workers for the same wall time, `env.direct = false` against `true`, the same
   seed and so the same episodes; steps/s from progress.csv, the first iteration excluded.
 
-    python benchmarks/humanoid_step.py [--seconds 30] [--rounds 3] [--smoke]
+    python -m benchmarks.humanoid_step [--seconds 30] [--rounds 3] [--smoke]
 """
 
 from __future__ import annotations
@@ -30,8 +30,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # a
     os.environ[_var] = "1"
 import numpy as np  # noqa: E402  (after the thread settings, which numpy reads on import)
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save, spec_run_rows, steady_rate, vs_neighbours  # noqa: E402
+from benchmarks._common import print_table, save, spec_run_rows, steady_rate, vs_neighbours  # noqa: E402
 
 JOB = Path(__file__).resolve().parents[1] / "jobs" / "beyond" / "humanoid.toml"
 ENV = "Humanoid-v5"
@@ -113,7 +112,7 @@ def main() -> None:
          "rounds (min-max)": f"{min(rate_ratios):.3f}-{max(rate_ratios):.3f}"},
     ]
     print_table(rows)
-    save("humanoid_step", " ".join(["python benchmarks/humanoid_step.py", *sys.argv[1:]]), rows,
+    save("humanoid_step", " ".join(["python -m benchmarks.humanoid_step", *sys.argv[1:]]), rows,
          "es train steps/s, direct over gymnasium (W = 2, median of rounds)",
          statistics.median(rate_ratios), args.smoke)
 

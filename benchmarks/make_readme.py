@@ -1,12 +1,14 @@
 """Write benchmarks/README.md from the result files the benchmark scripts recorded.
 
-    python benchmarks/make_readme.py
+    python -m benchmarks.make_readme
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
+
+from benchmarks._common import shown_command
 
 HERE = Path(__file__).resolve().parent
 ORDER = ("throughput", "scaling", "update", "memory", "atari_forward", "atari_preprocessing",
@@ -46,19 +48,19 @@ def render() -> str:
     lines = ["# Benchmarks", "",
              "Every figure below was printed by the script named above it and recorded in",
              "`benchmarks/results/<name>.json`; this file is generated from those records by",
-             "`python benchmarks/make_readme.py`. CI runs each script only as a smoke test",
+             "`python -m benchmarks.make_readme`. CI runs each script only as a smoke test",
              "(`--smoke`, tiny sizes, nothing recorded).", ""]
     for name in ORDER:
         path = HERE / "results" / f"{name}.json"
         if not path.is_file():
-            lines += [f"## {name}", "", f"Not measured yet: run `python benchmarks/{name}.py`.", ""]
+            lines += [f"## {name}", "", f"Not measured yet: run `python -m benchmarks.{name}`.", ""]
             continue
         rec = json.loads(path.read_text())
         m = rec["machine"]
         paras = (HERE / f"{name}.py").read_text().split('"""')[1].strip().split("\n\n")
         doc = "\n\n".join(p for p in paras if not p.strip().startswith("python "))  # no usage
         lines += [f"## {name}", "", doc, "",
-                  f"`{rec['command']}` on {m['date']}: {m['cores']} cores, {m['cpu']}, "
+                  f"`{shown_command(rec['command'])}` on {m['date']}: {m['cores']} cores, {m['cpu']}, "
                   f"Python {m['python']}.", ""]
         for rows in _groups(rec["rows"]):
             cols = list(rows[0])

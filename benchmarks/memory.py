@@ -8,12 +8,13 @@ from launch to the first iteration (Python start, imports, worker spawn and one 
 included), with the table's cache file absent (generated) and then present; the table's own
 time is also measured in-process.
 
-    python benchmarks/memory.py [--smoke]
+    python -m benchmarks.memory [--smoke]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import subprocess
 import sys
@@ -21,10 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import contextlib
-
-from _common import print_table, save  # noqa: E402
+from benchmarks._common import print_table, save
 
 JOB = """
 name = "memory"
@@ -117,7 +115,7 @@ def main() -> None:
     print_table(rows)
     peak_gb = max(float(r["peak PSS, master + 2 workers"].split()[0]) for r in rows
                   if r["peak PSS, master + 2 workers"] != "—")
-    save("memory", " ".join(["python benchmarks/memory.py", *sys.argv[1:]]), rows,
+    save("memory", " ".join(["python -m benchmarks.memory", *sys.argv[1:]]), rows,
          "peak PSS of master + 2 workers / table size", peak_gb / (size * 4 / 1e9), args.smoke)
 
 

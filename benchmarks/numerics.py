@@ -13,7 +13,7 @@ Each child prints its rate and the kernels it ran (`numerics.host()`); the ratio
 over native for each measurement, the medians over `--rounds`. Where this CPU's own kernels
 are Haswell's and X86_V3, both modes run the same code and the ratio is 1 up to noise.
 
-    python benchmarks/numerics.py [--rounds 3] [--iterations 6] [--smoke]
+    python -m benchmarks.numerics [--rounds 3] [--iterations 6] [--smoke]
 """
 
 from __future__ import annotations
@@ -28,18 +28,15 @@ from pathlib import Path
 
 from escli import numerics  # pins this process, which measures nothing; each child chooses
 
-HERE = Path(__file__).resolve().parent
+ROOT = Path(__file__).resolve().parent.parent  # the child runs as `python -m benchmarks.numerics`
 KINDS = ("train", "forward", "gradient")
 
 
 def child(kind: str, iterations: int, smoke: bool) -> None:
     """Measure one `kind` in this process and print {"rate": …, "host": …} as JSON."""
-    import escli  # noqa: F401  first: the pins (or ES_NUMERICS=native) before numpy loads
+    import numpy as np  # after escli, imported above: its pins (or ES_NUMERICS=native) first
 
-    sys.path.insert(0, str(HERE))
-    import numpy as np
-    from _common import es_run_rows, steady_rate, timed
-
+    from benchmarks._common import es_run_rows, steady_rate, timed
     from escli import numerics
     from escli.envs import collect_reference_batch, make_env
     from escli.es import estimate_gradient
@@ -76,9 +73,10 @@ def measure(kind: str, mode: str, iterations: int, smoke: bool) -> dict:
             env.pop(key, None)
     if kind == "forward":
         env["OPENBLAS_NUM_THREADS"] = "1"  # as in a worker, in both modes
-    args = [sys.executable, __file__, "--child", kind, "--iterations", str(iterations)]
+    args = [sys.executable, "-m", "benchmarks.numerics", "--child", kind, "--iterations",
+            str(iterations)]
     out = subprocess.run([*args, *(["--smoke"] if smoke else [])], env=env, check=True,
-                         capture_output=True, text=True).stdout
+                         capture_output=True, text=True, cwd=ROOT).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
@@ -109,11 +107,10 @@ def main() -> None:
                      "portable kernels":
                          f"{hosts['portable']['blas_core']}/{hosts['portable']['simd']}",
                      "portable / native": f"{portable / native:.3f}"})
-    sys.path.insert(0, str(HERE))
-    from _common import print_table, save
+    from benchmarks._common import print_table, save
 
     print_table(rows)
-    save("numerics", " ".join(["python benchmarks/numerics.py", *sys.argv[1:]]), rows,
+    save("numerics", " ".join(["python -m benchmarks.numerics", *sys.argv[1:]]), rows,
          "portable / native, the slowest of train, forward and gradient", min(ratios), a.smoke)
 
 

@@ -11,7 +11,7 @@ of iterations. The machine's speed drifts (a shared VM), so each round runs C1 E
 (C: ceiling, E: es): "es / ceiling speed-up" divides each es figure by the mean of its two
 neighbouring ceiling runs first. Figures are medians over rounds.
 
-    python benchmarks/scaling.py [--seconds 15] [--rounds 3] [--envs ...] [--smoke]
+    python -m benchmarks.scaling [--seconds 15] [--rounds 3] [--envs ...] [--smoke]
 """
 
 from __future__ import annotations
@@ -19,11 +19,9 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import es_run_rows, print_table, save, steady_rate  # noqa: E402
-from throughput import ceiling  # noqa: E402
+from benchmarks._common import es_run_rows, print_table, save, steady_rate
+from benchmarks.throughput import ceiling
 
 
 def outside_share(rows: list[dict]) -> float:
@@ -84,7 +82,7 @@ def main() -> None:
         speedups.append(float(env_rows[1]["speed-up"]))
         rows += env_rows
     print_table(rows)
-    save("scaling", " ".join(["python benchmarks/scaling.py", *sys.argv[1:]]), rows,
+    save("scaling", " ".join(["python -m benchmarks.scaling", *sys.argv[1:]]), rows,
          "speed-up W=2 / W=1 (worst env, median of rounds)", min(speedups), args.smoke)
 
 

@@ -23,7 +23,7 @@ at most raw/ceiling (the raw column over the ceiling column, with the policy's c
 1.15 needs es/raw of at least 1.15 / (raw/ceiling). Each es run sits between ceiling and raw
 runs (C R E C R E … C R).
 
-    python benchmarks/throughput.py [--seconds 10] [--rounds 3] [--envs Hopper-v5 ...] [--smoke]
+    python -m benchmarks.throughput [--seconds 10] [--rounds 3] [--envs Hopper-v5 ...] [--smoke]
 """
 
 from __future__ import annotations
@@ -32,10 +32,8 @@ import argparse
 import statistics
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import (  # noqa: E402
+from benchmarks._common import (
     es_run_rows,
     print_table,
     process_rate,
@@ -205,7 +203,7 @@ def main() -> None:
     print_table([r for r in rows if "W" in r])
     print_table([r for r in rows if "W" not in r])
     print(f"es/raw at W=2 (worst env, median of rounds): {min(raw_two):.3f} (target >= 0.90)")
-    save("throughput", " ".join(["python benchmarks/throughput.py", *sys.argv[1:]]), rows,
+    save("throughput", " ".join(["python -m benchmarks.throughput", *sys.argv[1:]]), rows,
          "es/ceiling at W=2 (worst env, median of rounds)", min(at_two), args.smoke)
 
 

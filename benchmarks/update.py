@@ -3,23 +3,20 @@
 
 The step reads n·dim noise floats; reading them at the copy rate is the physical limit.
 
-    python benchmarks/update.py [--smoke]
+    python -m benchmarks.update [--smoke]
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, save, timed  # noqa: E402
-
-from escli.es import estimate_gradient  # noqa: E402
-from escli.noise import NoiseTable  # noqa: E402
-from escli.optim import OptState, adam  # noqa: E402
+from benchmarks._common import print_table, save, timed
+from escli.es import estimate_gradient
+from escli.noise import NoiseTable
+from escli.optim import OptState, adam
 
 
 def copy_bandwidth(n_floats: int) -> float:
@@ -56,7 +53,7 @@ def main() -> None:
                          "of copy rate": f"{100 * gbs / bandwidth:.0f}%"})
     print(f"numpy copy bandwidth: {bandwidth / 1e9:.2f} GB/s")
     print_table(rows)
-    save("update", " ".join(["python benchmarks/update.py", *sys.argv[1:]]), rows,
+    save("update", " ".join(["python -m benchmarks.update", *sys.argv[1:]]), rows,
          "achieved / copy bandwidth (worst case)", worst, args.smoke)
 
 

@@ -120,12 +120,14 @@ def evaluate(checkpoint: Path | str, *, episodes: int = 10, seed: int = 0, save:
 
 
 def report(results_dir: Path | str = "runs", *, out: Path | str | None = None,
-           videos: bool = False, complete: bool = False, command: str = "escli.report()"):
-    """`es report`: Tables 1 and 2 and the curves; returns a `report.Report`."""
+           videos: bool = False, complete: bool = False, exclude: Sequence[str] = (),
+           command: str = "escli.report()"):
+    """`es report`: Tables 1 and 2 and the curves; returns a `report.Report`. `exclude`:
+    globs of folders below `results_dir` whose runs are left out."""
     from escli.reporting import build
 
     return build(Path(results_dir), Path(out) if out is not None else None, command=command,
-                 videos=videos, complete=complete)
+                 videos=videos, complete=complete, exclude=exclude)
 
 
 def jobs():

@@ -216,6 +216,9 @@ def report(
     complete: Annotated[bool, typer.Option(
         "--complete", help="Only the runs that have used their whole timestep budget (runs "
         "still going would cut the seeds' mean curve short).")] = False,
+    exclude: Annotated[list[str] | None, typer.Option(
+        help="Leave out the runs below folders matching this glob, relative to RESULTS_DIR "
+        "(repeatable), e.g. --exclude ablations.")] = None,
 ) -> None:
     """Tables 1 and 2 of the paper from your runs, with learning curves (markdown, CSV, PNG, SVG)."""
     import sys
@@ -225,7 +228,7 @@ def report(
     from escli import api
 
     result = api.report(results_dir, out=out, command="es " + " ".join(sys.argv[1:]),
-                        videos=videos, complete=complete)
+                        videos=videos, complete=complete, exclude=exclude or [])
     for table in result.tables:
         if not table.rows:
             continue
@@ -283,13 +286,16 @@ def status(
         help="Directory searched for runs (job.toml + progress.csv).")] = Path("runs"),
     json_: Annotated[bool, typer.Option(
         "--json", help="Print one JSON list (one object per run) instead of the table.")] = False,
+    exclude: Annotated[list[str] | None, typer.Option(
+        help="Leave out the runs below folders matching this glob (repeatable).")] = None,
 ) -> None:
     """Every run below a directory: running (its writer is alive), stopped or finished, how far."""
     from rich.table import Table as RichTable
 
     from escli.status import bar, count, duration, statuses
 
-    runs = statuses(results_dir, warn=lambda m: _err.print(Text(f"warning: {m}", style="yellow")))
+    runs = statuses(results_dir, warn=lambda m: _err.print(Text(f"warning: {m}", style="yellow")),
+                    exclude=exclude or [])
     if json_:
         typer.echo(json.dumps([r.as_dict() for r in runs]))
         return

@@ -14,7 +14,9 @@ Every other module asks this one for a path instead of spelling the layout out.
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 JOB_FILE = "job.toml"
@@ -64,9 +66,19 @@ def holds_a_run(path: Path) -> bool:
     return job_file(path).exists() or checkpoint_dir(path).exists()
 
 
-def find_runs(root: Path) -> list[Path]:
-    """Every run directory below `root`, sorted."""
-    return sorted(job.parent for job in Path(root).rglob(JOB_FILE) if is_run(job.parent))
+def find_runs(root: Path, exclude: Sequence[str] = ()) -> list[Path]:
+    """Every run directory below `root`, sorted, but those below a folder that an `exclude`
+    pattern matches (a glob on its path relative to `root`: `ablations`, `*/seed-1`)."""
+    root = Path(root)
+    return sorted(job.parent for job in root.rglob(JOB_FILE)
+                  if is_run(job.parent) and not excluded(job.parent.relative_to(root), exclude))
+
+
+def excluded(relative: Path, patterns: Sequence[str]) -> bool:
+    """Whether `relative` or a folder above it matches one of the glob `patterns`."""
+    parts = relative.parts
+    prefixes = ["/".join(parts[:i]) for i in range(1, len(parts) + 1)]
+    return any(fnmatch.fnmatchcase(p, pat.strip("/")) for p in prefixes for pat in patterns)
 
 
 def run_dir_of(checkpoint_path: Path) -> Path | None:

@@ -44,7 +44,7 @@ def new_row(**values: Any) -> dict[str, Any]:
 
 def progress_row(st: ESState, c: Counters, frames_per_step: int, time_s: float,
                  steps_per_s: float, told: Tell | None = None, info: UpdateInfo | None = None,
-                 cap: int | None = None, evaluation: dict[str, float] | None = None
+                 cap: int | None = None, evaluation: dict[str, float | None] | None = None
                  ) -> dict[str, Any]:
     """The one builder of a progress.csv row: the state after `st.iteration` updates and the
     run's totals; the update's columns from `told` and `info` (row 0, θ₀'s evaluation, has

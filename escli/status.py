@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -110,14 +111,15 @@ def _eta(rows: list[dict[str, str]], budget_timesteps: int, budget_iterations: i
     return max(left, 0) * seconds / done if done > 0 else None
 
 
-def statuses(root: Path, warn=lambda message: None) -> list[RunStatus]:
-    """Every run below `root`, sorted by path; an unreadable one is skipped with a warning."""
+def statuses(root: Path, warn=lambda message: None, exclude: Sequence[str] = ()) -> list[RunStatus]:
+    """Every run below `root`, sorted by path, but those below a folder an `exclude` glob
+    matches; an unreadable one is skipped with a warning."""
     root = Path(root)
     if not root.is_dir():
         raise UsageError(f"{root}: no such directory")
     out = []
     now = time.time()
-    for run in rundir.find_runs(root):
+    for run in rundir.find_runs(root, exclude):
         try:
             out.append(run_status(run, now))
         except (OSError, ValueError, KeyError, SpecError) as e:

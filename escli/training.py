@@ -329,7 +329,7 @@ class Evaluated:
     def non_finite(self) -> int:
         return self.returns_m.size - self.finite_m.size
 
-    def columns(self) -> dict[str, float]:
+    def columns(self) -> dict[str, float | None]:
         nan = math.nan
         return {"eval_return_mean": float(self.finite_m.mean()) if self.finite_m.size else nan,
                 "eval_return_std": float(self.finite_m.std()) if self.finite_m.size else nan,

@@ -4,7 +4,6 @@ deterministic."""
 
 import re
 import runpy
-import sys
 
 import numpy as np
 import pytest
@@ -57,11 +56,7 @@ def test_train_resume_evaluate_report_from_python(tmp_path):
 
 
 def test_es_on_the_rosenbrock_function_converges():
-    sys.path.insert(0, str(REPO / "examples"))
-    try:
-        example = runpy.run_path(str(REPO / "examples" / "rosenbrock.py"))
-    finally:
-        sys.path.remove(str(REPO / "examples"))
+    example = runpy.run_path(str(REPO / "examples" / "rosenbrock.py"))
     opt = example["solve"]()
     f = float(example["rosenbrock"](opt.theta))
     # From f = 99 at θ = 0. The exact path depends on the CPU's float32 sums (BLAS picks its

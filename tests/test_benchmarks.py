@@ -7,28 +7,24 @@ from pathlib import Path
 
 import pytest
 
+from benchmarks.make_readme import ORDER
+
 pytestmark = [pytest.mark.bench, pytest.mark.slow]
 
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
-
-
-def _scripts() -> tuple[str, ...]:
-    """benchmarks/make_readme.py's ORDER: every script whose record the README shows."""
-    sys.path.insert(0, str(BENCH))
-    try:
-        import make_readme
-    finally:
-        sys.path.remove(str(BENCH))
-    return make_readme.ORDER
+REPO = Path(__file__).resolve().parents[1]
+BENCH = REPO / "benchmarks"
 
 
 def test_every_script_is_in_the_readme_order():
-    assert {p.stem for p in BENCH.glob("*.py")} - {"_common", "make_readme"} == set(_scripts())
+    """benchmarks/make_readme.py's ORDER: every script whose record the README shows."""
+    assert {p.stem for p in BENCH.glob("*.py")} - {"__init__", "_common", "make_readme"} \
+        == set(ORDER)
 
 
-@pytest.mark.parametrize("name", _scripts())
+@pytest.mark.parametrize("name", ORDER)
 def test_benchmark_smoke_run(name):
-    r = subprocess.run([sys.executable, str(BENCH / f"{name}.py"), "--smoke"],
+    """`python -m benchmarks.NAME --smoke`, from the repository root, as the README says."""
+    r = subprocess.run([sys.executable, "-m", f"benchmarks.{name}", "--smoke"], cwd=REPO,
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.strip().splitlines()[-1].startswith("ratio ")

@@ -1,11 +1,10 @@
 """The documentation against the code and the runs: docs/spec.md is generated from
-escli/spec.py by docs/make_spec.py (current, every field described); benchmarks/README.md is
-what make_readme.py writes; README.md is a front page whose generated blocks, like those of
-docs/results.md, are what results/update_readme.py writes from the report and the run
-directories now; every relative link resolves; `escli.words` makes the plurals."""
+escli/spec.py by experiments/spec_page.py (current, every field described); benchmarks/README.md
+is what benchmarks/make_readme.py writes; README.md is a front page whose generated blocks, like
+those of docs/results.md, are what experiments/maintenance/readme.py writes from the report and
+the run directories now; every relative link resolves; `escli.words` makes the plurals."""
 
 import csv
-import importlib.util
 import re
 import subprocess
 import sys
@@ -18,22 +17,20 @@ from escli import spec
 from escli.words import listing, plural
 
 REPO = Path(__file__).resolve().parents[1]
-SCRIPT = REPO / "docs" / "make_spec.py"
 MODELS = [spec.EnvSpec, spec.PolicySpec, spec.ESSpec, spec.BudgetSpec, spec.WorkersSpec,
           spec.EvalSpec, spec.CheckpointSpec, spec.LogSpec, spec.JobSpec]
 
 
 def _make_spec():
-    loaded = importlib.util.spec_from_file_location("make_spec", SCRIPT)
-    module = importlib.util.module_from_spec(loaded)
-    loaded.loader.exec_module(module)
-    return module
+    from experiments import spec_page
+
+    return spec_page
 
 
 def test_spec_md_is_current():
     current = (REPO / "docs" / "spec.md").read_text(encoding="utf-8")
     assert current == _make_spec().generate(), \
-        "docs/spec.md is out of date: run `python docs/make_spec.py`"
+        "docs/spec.md is out of date: run `python -m experiments.spec_page`"
 
 
 def test_check_flag_reports_the_state(tmp_path, monkeypatch):
@@ -48,7 +45,7 @@ def test_check_flag_reports_the_state(tmp_path, monkeypatch):
 
 
 def test_check_runs_as_a_script():
-    r = subprocess.run([sys.executable, str(SCRIPT), "--check"], cwd=REPO,
+    r = subprocess.run([sys.executable, "-m", "experiments.spec_page", "--check"], cwd=REPO,
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
 
@@ -69,29 +66,21 @@ def test_every_field_has_a_description(model):
 
 def test_benchmarks_readme_is_what_make_readme_writes():
     """benchmarks/README.md is generated from benchmarks/results/*.json, never edited."""
-    bench = Path(__file__).resolve().parents[1] / "benchmarks"
-    spec = importlib.util.spec_from_file_location("make_readme", bench / "make_readme.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.path.insert(0, str(bench))
-    try:
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(bench))
-    assert (bench / "README.md").read_text() == module.render()
+    from benchmarks import make_readme
+
+    assert (REPO / "benchmarks" / "README.md").read_text() == make_readme.render()
 
 
 # ---- README.md and docs/results.md -----------------------------------------------------------
 
 README = REPO / "README.md"
 REPORT = REPO / "results" / "report"
-UPDATE = REPO / "results" / "update_readme.py"
 
 
 def _update_readme():
-    loaded = importlib.util.spec_from_file_location("update_readme", UPDATE)
-    module = importlib.util.module_from_spec(loaded)
-    loaded.loader.exec_module(module)
-    return module
+    from experiments.maintenance import readme
+
+    return readme
 
 
 def _csv(name: str) -> list[dict[str, str]]:
@@ -142,14 +131,14 @@ def test_the_link_check_sees_links_and_skips_code(tmp_path):
 
 def test_generated_blocks_are_what_the_generator_writes_now():
     """README.md's results block and docs/results.md's blocks equal
-    `python results/update_readme.py`'s output for the report and runs as they are."""
+    `python -m experiments.maintenance.readme`'s output for the report and runs as they are."""
     update = _update_readme()
     readme = README.read_text(encoding="utf-8")
     assert readme == update.render_readme(readme), \
-        "README.md's results block is out of date: run `python results/update_readme.py`"
+        "README.md's results block is out of date: run `python -m experiments.maintenance.readme`"
     results = update.RESULTS_MD.read_text(encoding="utf-8")
     assert results == update.render_results(results), \
-        "docs/results.md is out of date: run `python results/update_readme.py`"
+        "docs/results.md is out of date: run `python -m experiments.maintenance.readme`"
     assert update.main(["--check"]) == 0
 
 

@@ -31,7 +31,7 @@ def test_job_validates_and_env_exists(path):
 
 def test_atari_jobs_are_generated_from_the_template(tmp_path):
     shipped = {p.name: p.read_text() for p in (REPO / "jobs" / "atari").glob("*.toml")}
-    subprocess.run([sys.executable, str(REPO / "jobs" / "make_atari_jobs.py"), str(tmp_path)],
+    subprocess.run([sys.executable, "-m", "experiments.atari_jobs", str(tmp_path)], cwd=REPO,
                    check=True, capture_output=True)
     assert {p.name: p.read_text() for p in tmp_path.glob("*.toml")} == shipped
 
@@ -75,16 +75,14 @@ def test_the_beyond_jobs_are_table_1_jobs_but_for_their_measured_keys(name):
     assert override(faithful, {"name": beyond.name, **BEYOND[name]}) == beyond
 
 
-def test_the_humanoid_beyond_job_is_the_measured_ars_variant(monkeypatch):
+def test_the_humanoid_beyond_job_is_the_measured_ars_variant():
     """jobs/beyond/humanoid.toml is jobs/humanoid.toml with the overrides of
-    docs/make_humanoid.py's CHOSEN variant (measured there), plus its name, budget and
+    experiments/humanoid.py's CHOSEN variant (measured there), plus its name, budget and
     evaluation."""
     from escli.spec import override
+    from experiments import humanoid
 
-    monkeypatch.syspath_prepend(str(REPO / "docs"))
-    import make_humanoid
-
-    sets = make_humanoid.VARIANTS[make_humanoid.CHOSEN]
+    sets = humanoid.VARIANTS[humanoid.CHOSEN]
     measured = load_spec(REPO / "jobs" / "humanoid.toml", [f"{k}={v}" for k, v in sets.items()])
     beyond = load_spec(REPO / "jobs" / "beyond" / "humanoid.toml")
     assert beyond.budget.eval_return == 6000 and beyond.eval.episodes == 10

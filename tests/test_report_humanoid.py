@@ -201,13 +201,9 @@ def test_the_papers_humanoid_figures_are_its_text():
 
 
 def _update_readme():
-    import importlib.util
+    from experiments.maintenance import readme
 
-    path = Path(__file__).resolve().parents[1] / "results" / "update_readme.py"
-    loaded = importlib.util.spec_from_file_location("update_readme", path)
-    module = importlib.util.module_from_spec(loaded)
-    loaded.loader.exec_module(module)
-    return module
+    return readme
 
 
 def test_the_readme_block_has_the_humanoid_sentence_only_with_a_humanoid_run(two_seeds, tmp_path,
@@ -291,7 +287,7 @@ def test_before_any_humanoid_seed_the_readme_says_where_the_shipped_seeds_stand(
                                            (3_000_000, 300.0, 500.0)], monkeypatch)
     humanoid_run(seeds, "humanoid", 1, 2, [(500_000, 50.0, None)], monkeypatch)
     assert update.humanoid_seeds(seeds) == (
-        " Shipped seed 0 (`python results/table1.py run --table humanoid`) is at 3.0 M of 5 M "
+        " Shipped seed 0 (`python -m experiments.table1 run --table humanoid`) is at 3.0 M of 5 M "
         "timesteps (portable on AMD EPYC), its last evaluation 500; a straight line through the "
         "second half of its evaluations climbs 100 per million timesteps and would reach 6,000 at about 58 M "
         "timesteps. Seed 1 is at 0.5 M of 5 M timesteps (portable on AMD EPYC), its last "
@@ -299,11 +295,10 @@ def test_before_any_humanoid_seed_the_readme_says_where_the_shipped_seeds_stand(
     assert update.humanoid_seeds(tmp_path / "no-seeds") == ""
 
 
-def test_the_projection_is_a_line_through_the_second_half(monkeypatch):
+def test_the_projection_is_a_line_through_the_second_half():
     """Evaluations 0, 100, 200, 300 at 0-3 M timesteps: the second half climbs 100 per M and
     reaches 6,000 at 60 M; a flat or falling half gives none."""
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "docs"))
-    import make_humanoid as mh
+    from experiments import humanoid as mh
 
     proj = mh.projection([(0, 0.0), (1_000_000, 100.0), (2_000_000, 200.0), (3_000_000, 300.0)])
     assert proj is not None and abs(proj[0] - 100) < 1e-6 and abs(proj[1] - 60e6) < 1
@@ -381,7 +376,7 @@ def test_with_a_humanoid_page_the_readme_says_the_goal_is_not_met_and_where_each
         f"{update.HUMANOID_LEAD} Humanoid (humanoid): 1 of 2 seeds reached 6,000")
     assert line.endswith(
         " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is not met yet. Shipped seed 0 "
-        "(`python results/table1.py run --table humanoid`) finished at 5.0 M timesteps "
+        "(`python -m experiments.table1 run --table humanoid`) finished at 5.0 M timesteps "
         "(portable on AMD EPYC), its last evaluation 5,500. Seed 1 is at 3.5 M of 5 M timesteps "
         "(portable on AMD EPYC), its last evaluation 5,200; "
         "a straight line through the second half of its evaluations climbs 3,200 per million "

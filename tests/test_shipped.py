@@ -3,7 +3,7 @@
 `es evaluate` is a pure function of the checkpoint, the episode count and the seed, so on the
 versions a run was made with, anyone re-running it gets the same returns bit for bit. The
 quick environments are checked here (a few seconds); every shipped run is checked the same way
-by `python results/table1.py verify`.
+by `python -m experiments.table1 verify`.
 """
 
 import json

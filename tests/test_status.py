@@ -72,3 +72,22 @@ def test_a_table_wider_than_a_pipe_is_printed_whole(capsys):
     _print_whole(table)
     printed = capsys.readouterr().out
     assert made_on in printed and "…" not in printed
+
+
+def test_exclude_leaves_out_the_runs_below_matching_folders(tmp_path):
+    """`--exclude` of es report and es status: a glob on a folder's path relative to the root
+    leaves out every run below it, at any depth; other runs stay."""
+    from escli import rundir
+
+    for rel in ("hopper/seed-0", "ablations/humanoid/v1/humanoid/seed-100", "figure1/w2/seed-0",
+                "pong/seed-0"):
+        (tmp_path / rel).mkdir(parents=True)
+        (tmp_path / rel / "job.toml").write_text("")
+        (tmp_path / rel / "progress.csv").write_text("")
+    found = [r.relative_to(tmp_path).as_posix() for r in rundir.find_runs(tmp_path)]
+    assert len(found) == 4
+    kept = [r.relative_to(tmp_path).as_posix()
+            for r in rundir.find_runs(tmp_path, ["ablations", "figure1/", "*/seed-1"])]
+    assert kept == ["hopper/seed-0", "pong/seed-0"]
+    assert [r.relative_to(tmp_path).as_posix() for r in rundir.find_runs(tmp_path, ["*/seed-0"])] \
+        == ["ablations/humanoid/v1/humanoid/seed-100"]

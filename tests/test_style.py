@@ -9,7 +9,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_ruff_is_clean():
-    paths = [p for p in ("escli", "tests", "benchmarks", "jobs", "results", "docs", "examples")
+    paths = [p for p in ("escli", "tests", "experiments", "benchmarks", "jobs", "results", "docs",
+                         "examples")
              if (REPO / p).is_dir()]
     r = subprocess.run([sys.executable, "-m", "ruff", "check", *paths],
                        cwd=REPO, capture_output=True, text=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import datetime as dt
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,7 +48,7 @@ class Report:
 
 
 def build(results_dir: Path, out_dir: Path | None = None, command: str = "es report",
-          videos: bool = False, complete: bool = False) -> Report:
+          videos: bool = False, complete: bool = False, exclude: Sequence[str] = ()) -> Report:
     """Find runs, compute the tables (Humanoid's time to a score only where a run is on
     Humanoid-v5), write markdown, CSV, figures and index.md; with
     `videos`, also a GIF of each Table 1 / Table 2 group's best checkpoint (render_videos);
@@ -57,15 +58,15 @@ def build(results_dir: Path, out_dir: Path | None = None, command: str = "es rep
     where = Path(out_dir) if out_dir is not None else Path(results_dir) / "report"
     with write_errors(where, "the report", "every report file is its old or its new version, "
                       "none half-written"):
-        return _build(Path(results_dir), where, command, videos, complete)
+        return _build(Path(results_dir), where, command, videos, complete, exclude)
 
 
 def _build(results_dir: Path, out_dir: Path, command: str, videos: bool,
-           complete: bool) -> Report:
+           complete: bool, exclude: Sequence[str]) -> Report:
     if not results_dir.is_dir():
         raise UsageError(f"{results_dir}: no such results directory")
     warnings: list[str] = []
-    runs = find_runs(results_dir, warnings)
+    runs = find_runs(results_dir, warnings, exclude)
     if complete:
         # a run stopped by another limit (budget.eval_return, ...) has finished too
         unfinished = [r for r in runs if r.budget and r.timesteps < r.budget and r.spent is None]
@@ -194,7 +195,7 @@ def _index(out_dir: Path, results_dir: Path, figures: list[Path], command: str, 
     if pngs:
         lines += ["", "## Figure 2: frame skip", "",
                   "The paper's Figure 2: one game at frame skips 1-4, the same number of weight "
-                  "updates each (`python results/figure2.py run`).", "",
+                  "updates each (`python -m experiments.figure2 run`).", "",
                   *[f"![{p.stem}](figures/{p.name})" for p in pngs]]
     path = out_dir / "index.md"
     atomic_write(path, ("\n".join(lines) + "\n").encode())

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -125,10 +126,11 @@ def load_run(run_dir: Path) -> Run:
                made_on=str(made), retrain=made.retrain_anywhere())
 
 
-def find_runs(results_dir: Path, warnings: list[str]) -> list[Run]:
-    """Every run below `results_dir` (a directory with job.toml and progress.csv)."""
+def find_runs(results_dir: Path, warnings: list[str], exclude: Sequence[str] = ()) -> list[Run]:
+    """Every run below `results_dir` (a directory with job.toml and progress.csv), but those
+    below a folder an `exclude` glob matches (`rundir.find_runs`)."""
     runs = []
-    for run_dir in rundir.find_runs(results_dir):
+    for run_dir in rundir.find_runs(results_dir, exclude):
         try:
             runs.append(load_run(run_dir))
         except (OSError, ValueError, KeyError, SpecError) as e:
@@ -148,8 +150,8 @@ def group_runs(runs: list[Run]) -> Groups:
 
 def frame_skip_sets(runs: list[Run]) -> dict[tuple[str, int], list[Run]]:
     """The paper's Figure 2 sets: Atari runs of one game and seed that lie side by side (in
-    the same directory, as results/figure2.py trains them) at two or more frame skips. Keyed
-    by (env id, seed), each set sorted by frame skip. Their runs are Figure 2's only: the
+    the same directory, as `python -m experiments.figure2 run` trains them) at two or more
+    frame skips. Keyed by (env id, seed), each set sorted by frame skip. Their runs are Figure 2's only: the
     tables and the videos leave them out."""
     sets: dict[tuple[Path, str, int], list[Run]] = defaultdict(list)
     for run in runs:

@@ -1,20 +1,21 @@
 """The plateau queues of issue 41: which setting takes a second-Table-1 job past TRPO's final
 score, on tuning seeds, each written up after the Humanoid section of docs/ablations.md. This
 module is the queue (`Plateau`, `run_all`, `section`) and Hopper's instance of it;
-docs/make_walker2d.py is Walker2d's.
+experiments/walker2d.py is Walker2d's.
 
-    python docs/make_hopper.py run     # trains (or resumes, exactly) every missing run through
-                                       # `es sweep`'s run loop: seed 100 of every variant, in the
-                                       # queue's order, then seed 101, then 102 (a stopped
-                                       # queue leaves matched sets), each then scored by `es
-                                       # evaluate --episodes 10`
-    python docs/make_hopper.py write   # prints the section; `python docs/make_ablations.py
-                                       # write` puts it into docs/ablations.md
+    python -m experiments.hopper run     # trains (or resumes, exactly) every missing run through
+                                         # `es sweep`'s run loop: seed 100 of every variant, in
+                                         # the queue's order, then seed 101, then 102 (a stopped
+                                         # queue leaves matched sets), each then scored by `es
+                                         # evaluate --episodes 10`
+    python -m experiments.hopper write   # prints the section; `python -m
+                                         # experiments.ablations write` puts it into
+                                         # docs/ablations.md
 
 Hopper's runs are jobs/beyond/hopper.toml (`es.reward_shift = 1`) with the binned head it began
 with written out (`BINNED`), a variant's overrides and `checkpoint.keep=1`, seeds 100-102
 (tuning seeds, never reported), 12.5 M timesteps, 2 workers, in
-docs/ablation-runs/hopper/<variant>/hopper-beyond/seed-<N>/.
+results/ablations/hopper/<variant>/hopper-beyond/seed-<N>/.
 """
 
 from __future__ import annotations
@@ -23,27 +24,24 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-from _generated import (
-    DOCS,
+from escli import rundir
+from escli.reporting import paper
+from escli.spec import load_spec, override
+from experiments.pages import (
     KEEP,
-    advance,
     cell,
-    evaluate_final,
     figures,
-    finished,
-    fork,
     job_summary,
+    long_commands,
     machine,
     main,
     marked,
     reached,
+    run_variant,
     shown,
     train_command,
 )
-
-from escli import rundir
-from escli.reporting import paper
-from escli.spec import load_spec, override
+from experiments.paths import ABLATIONS, JOBS
 
 
 @dataclass(frozen=True)
@@ -54,7 +52,7 @@ class Plateau:
     longer budget. `levels`: TRPO's score at each % of its training (None: the paper's Table 3
     for the job's environment); success is a seed past the 100 % one."""
 
-    script: str  # docs/<script>, the command that trains and writes this queue
+    script: str  # the module that trains and writes this queue: `python -m <script> run|write`
     job: str
     head: dict[str, str]
     head_note: str  # why `head` is written out, for the section's header
@@ -71,7 +69,7 @@ class Plateau:
     @cached_property
     def base(self):
         """The job every run starts from: the job file with `head` written out."""
-        return load_spec(DOCS.parent / "jobs" / f"{self.job}.toml",
+        return load_spec(JOBS / f"{self.job}.toml",
                          [f"{k}={v}" for k, v in self.head.items()])
 
     @cached_property
@@ -90,7 +88,7 @@ class Plateau:
 # on every run so that it keeps measuring that job whatever head jobs/beyond/hopper.toml ships
 BINNED = {"policy.action": "bins", "policy.bins": "10"}
 HOPPER = Plateau(
-    script="make_hopper.py", job="beyond/hopper", head=BINNED,
+    script="experiments.hopper", job="beyond/hopper", head=BINNED,
     head_note="the binned job the queue began with",
     variants={  # run directory → its overrides on jobs/beyond/hopper.toml; the queue's order
         "base": {},
@@ -107,7 +105,7 @@ HOPPER = Plateau(
     # of the finished run, resumed): continuous seed 100 passed TRPO's final score at 10.9 M and
     # seed 101 was still climbing at 12.5 M (issue 41's "a longer budget")
     longer={"continuous": 25_000_000},
-    out=DOCS / "ablation-runs" / "hopper", title="what lifts the plateau",
+    out=ABLATIONS / "hopper", title="what lifts the plateau",
     purpose="The queue of issue 41: settings that might take the hopping seeds of "
             "`jobs/beyond/hopper.toml` (with 10 action bins, as it was then) past TRPO's final "
             "score, Table 1's 100 % level, which no Hopper run had reached when the issue was "
@@ -131,13 +129,8 @@ def run_all(q: Plateau = HOPPER) -> None:
     <variant>-long, to its longer budget before the next variant."""
     for seed in q.seeds:
         for variant, sets in q.variants.items():
-            run = advance(q.job, seed, q.out / variant, overrides(sets, q), q.budget, q.workers)
-            evaluate_final(run, q.budget)
-            if variant in q.longer and finished(run, q.budget):
-                label, budget = f"{variant}-long", q.longer[variant]
-                fork(run, run_dir(label, seed, q))
-                evaluate_final(advance(q.job, seed, q.out / label, overrides(sets, q), budget,
-                                       q.workers), budget)
+            run_variant(q.job, seed, q.out, variant, overrides(sets, q), q.budget, q.workers,
+                        q.longer.get(variant))
 
 
 def runs(q: Plateau = HOPPER) -> list[tuple[str, str, int]]:
@@ -148,7 +141,7 @@ def runs(q: Plateau = HOPPER) -> list[tuple[str, str, int]]:
 
 
 def measures(path: Path, budget: int, q: Plateau = HOPPER) -> dict:
-    """One run's figures so far (`_generated.figures`), at TRPO's scores of the queue."""
+    """One run's figures so far (`pages.figures`), at TRPO's scores of the queue."""
     return figures(path, budget, q.trpo.values())
 
 
@@ -168,7 +161,7 @@ def _header(q: Plateau) -> list[str]:
              else f"`jobs/{q.job}.toml` ({job_summary(q.base)})")
     return [
         "", f"## {q.base.env.id}: {q.title}", "",
-        f"{q.purpose} Generated from the runs that `python docs/{q.script} run` trains into "
+        f"{q.purpose} Generated from the runs that `python -m {q.script} run` trains into "
         f"`{shown(q.out)}/<variant>/{q.base.name}/seed-<N>/`: seed {q.seeds[0]} of every "
         "variant in the order below, then each later seed, so a stopped queue leaves matched "
         "sets; each run ends with `es evaluate --episodes 10` of its final θ (evaluation.json).",
@@ -202,10 +195,9 @@ def section(q: Plateau = HOPPER) -> list[str]:
             lines += [f"# {variant}, seed {seed}", train_command(
                 q.job, seed, q.budget, q.out / variant, overrides(sets, q), q.workers)]
             if variant in q.longer:
-                long_run = shown(run_dir(f"{variant}-long", seed, q))
                 lines += [f"# {variant}-long, seed {seed}: a copy of that finished run, continued",
-                          f"cp -r {shown(run_dir(variant, seed, q))} {long_run}  # without "
-                          "evaluation.json", f"es resume {long_run} --timesteps {q.longer[variant]}"]
+                          *long_commands(run_dir(variant, seed, q),
+                                         run_dir(f"{variant}-long", seed, q), q.longer[variant])]
     by_seed = " / ".join(map(str, q.seeds))
     lines += ["```", "",
               f"| variant | overrides | finished | past {final}: best | past {final}: final | "
@@ -248,7 +240,7 @@ def _outcome(table: dict, kinds: list[tuple[str, str, int]], q: Plateau = HOPPER
            and _past([m.get("evaluate") for m in table[label].values()], q) == len(table[label])]
     if not won:
         return [f"Outcome so far: no run kind has every seed's final θ past {final}."]
-    shipped = load_spec(DOCS.parent / "jobs" / f"{q.job}.toml")
+    shipped = load_spec(JOBS / f"{q.job}.toml")
     same = [(label, variant) for label, variant, b in kinds if label in won and override(
         q.base, {**q.variants[variant], "budget.timesteps": b}) == shipped]
     if not same:

@@ -1,21 +1,22 @@
 """Train, continue and evaluate the Table 1 runs: every job and seed, whatever is left.
 
-    python results/table1.py run [--table T] [--out DIR]  # train / resume / evaluate what is missing
-    python results/table1.py status [--out DIR]   # the plan's runs (escli.status), not started too
-    python results/table1.py verify [--out DIR] [--match GLOB] [--record]  # re-evaluate: its evaluation.json?
+    python -m experiments.table1 run [--table T] [--out DIR]  # train / resume / evaluate what is missing
+    python -m experiments.table1 status [--out DIR]   # the plan's runs (escli.status), not started too
+    python -m experiments.table1 verify [--out DIR] [--match GLOB] [--record]  # re-evaluate: as recorded?
 
 Seeds 0-5 were fixed before any run; the order is the cheap environments first (all six
 seeds), then Hopper and Walker2d seeds 0-2, then their seeds 3-5 as time allows. Each run is
 `es train jobs/<job>.toml --seed N`, continued with `es resume` (exact) when a session ended
 it, and evaluated with `es evaluate --checkpoint RUN_DIR --episodes 10` (evaluation.json)
 once its budget is spent (again if it trained on since). Safe to interrupt and run again.
-`advance` does one run; results/table2.py uses it for the Pong run.
+`verify` leaves out the tuning runs below results/ (experiments.paths.TUNING).
+`advance` does one run; experiments/table2.py uses it for the Pong run.
 
 `--table beyond` runs the second Table 1 instead (es beyond the paper): jobs/beyond/hopper.toml
 and jobs/beyond/walker2d.toml, seeds 0-5 each, alternating so both rows grow together;
 `--table humanoid` the Humanoid seeds (issue 40): jobs/beyond/humanoid.toml, seeds 0-2, each
 until its first evaluation at or above 6,000 (`budget.eval_return`) or its budget, and
-`--table humanoid-more` its seeds 3-5 as time allows (docs/make_figure1.py's runs go between);
+`--table humanoid-more` its seeds 3-5 as time allows (experiments/figure1.py's runs go between);
 `--table faithful` (the default) the plan above.
 """
 
@@ -32,8 +33,8 @@ from escli import numerics, rundir
 from escli.runlog import ProgressLog, made_on
 from escli.spec import from_toml, load_spec
 from escli.status import run_status
+from experiments.paths import RESULTS, ROOT, shipped_runs
 
-ROOT = Path(__file__).resolve().parent.parent
 ES = str(Path(sys.executable).with_name("es"))
 ORDER = [(job, seed) for job in ("inverted_pendulum", "swimmer", "half_cheetah",
                                  "inverted_double_pendulum") for seed in range(6)]
@@ -43,7 +44,7 @@ BEYOND = [(f"beyond/{job}", seed) for seed in range(6) for job in ("hopper", "wa
 HUMANOID = [("beyond/humanoid", seed) for seed in range(6)]
 TABLES = {"faithful": ORDER, "beyond": BEYOND, "humanoid": HUMANOID[:3],
           "humanoid-more": HUMANOID[3:]}
-TABLE2 = ("pong", 0)  # results/table2.py's run (its own budget), shown by `status` too
+TABLE2 = ("pong", 0)  # experiments/table2.py's run (its own budget), shown by `status` too
 GAMES = [(f"atari/{game}", 0) for game in ("beam_rider", "breakout", "enduro", "qbert",
                                            "seaquest", "space_invaders", "pong")]  # table2.py
 
@@ -132,7 +133,7 @@ def verify(out: Path, match: str = "*", record: bool = False) -> None:
     here, bad = numerics.host(), 0
     if record and here["numerics"] != "portable":
         raise SystemExit("verify --record needs portable numerics: " + "; ".join(numerics.problems()))
-    for run in rundir.find_runs(out):
+    for run in shipped_runs(out):
         path = rundir.evaluation_file(run)
         if not path.is_file() or not fnmatch(str(run.relative_to(out)), match):
             continue
@@ -157,7 +158,7 @@ def verify(out: Path, match: str = "*", record: bool = False) -> None:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=["run", "status", "verify"])
-    parser.add_argument("--out", type=Path, default=ROOT / "results")
+    parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--table", choices=sorted(TABLES), default="faithful",
                         help="run only: which table's runs")
     parser.add_argument("--record", action="store_true",

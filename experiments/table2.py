@@ -1,13 +1,13 @@
 """Train, continue and evaluate the Table 2 runs: the seven classic games at 10⁷ agent steps,
 and the long Pong run.
 
-    python results/table2.py games [--out DIR]              # the seven games, one at a time
-    python results/table2.py pong-prefix CKPT [--out DIR]   # Pong's 10⁷ row from the long run
-    python results/table2.py run [--out DIR] [--timesteps N]   # the long Pong run
+    python -m experiments.table2 games [--out DIR]              # the seven games, one at a time
+    python -m experiments.table2 pong-prefix CKPT [--out DIR]   # Pong's 10⁷ row from the long run
+    python -m experiments.table2 run [--out DIR] [--timesteps N]   # the long Pong run
 
 `games`: the seven games of Mnih et al. 2013, all in the paper's Table 2 (Beam Rider,
 Breakout, Enduro, Q*bert, Seaquest, Space Invaders, then Pong), each `jobs/atari/<game>.toml`
-as jobs/make_atari_jobs.py generates it (one setting for every game, its header says where
+as experiments/atari_jobs.py generates it (one setting for every game, its header says where
 each value comes from), seed 0, its own budget of 10⁷ agent steps (4·10⁷ frames, 4 % of the
 paper's 10⁹: 76 to 271 minutes each on 2 cores). Pong comes
 last: its job's θ is jobs/pong.toml's, and the long run below already shows Pong.
@@ -33,7 +33,7 @@ either way the final θ is evaluated again.
 
 Every run is continued with `es resume` (exact) whenever a session ended it, and once its
 budget is spent `es evaluate --checkpoint RUN_DIR --episodes 10` scores it with the paper's
-protocol (up to 30 no-ops). `python results/table1.py status` and `verify` cover these runs.
+protocol (up to 30 no-ops). `python -m experiments.table1 status` and `verify` cover these runs.
 """
 
 from __future__ import annotations
@@ -43,12 +43,12 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from table1 import ES, GAMES, ROOT, TABLE2, advance, run_dir
-
 from escli import rundir
 from escli.checkpoint import BEST
 from escli.runlog import ProgressLog
 from escli.spec import from_toml, load_spec
+from experiments.paths import RESULTS
+from experiments.table1 import ES, GAMES, ROOT, TABLE2, advance, run_dir
 
 TIMESTEPS = 30_000_000
 CLOCK = {"time_s", "steps_per_s", "worker_busy"}  # progress columns that are wall-clock
@@ -91,7 +91,7 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=["games", "pong-prefix", "run"])
     parser.add_argument("checkpoint", type=Path, nargs="?", help="pong-prefix only")
-    parser.add_argument("--out", type=Path, default=ROOT / "results")
+    parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--timesteps", type=int, default=TIMESTEPS, help="run only")
     a = parser.parse_args()
     if a.what == "pong-prefix":

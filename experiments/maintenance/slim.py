@@ -1,13 +1,13 @@
 """Rewrite shipped `best.npz` files in checkpoint format 2, without Adam's moments.
 
-    python results/slim.py [RUN_DIR ...]   # default: the Atari runs below results/
+    python -m experiments.maintenance.slim [RUN_DIR ...]   # default: the Atari runs below results/
 
 A format-1 `best.npz` is a whole second checkpoint: θ and both of Adam's moments, stored raw.
 Nothing resumes from it (`es resume` reads the newest periodic checkpoint), so it needs only
 what evaluation and video read. Each file is re-encoded with `escli.checkpoint.encode(...,
 moments=False)` from its own loaded contents, then loaded back and compared array by array,
 bit for bit (θ, the observation statistics, the policy's arrays, the counters, the spec and
-the iteration), before it replaces the old file atomically. `python results/table1.py
+the iteration), before it replaces the old file atomically. `python -m experiments.table1
 verify` then re-evaluates every record from the rewritten files.
 
 The Atari runs only: their θ has 678 k parameters, so best.npz drops from 8.2 MB to 2.4 MB
@@ -26,9 +26,9 @@ import numpy as np
 from escli import rundir
 from escli.checkpoint import BEST, encode, load
 from escli.words import plural
+from experiments.paths import RESULTS
 
-HERE = Path(__file__).resolve().parent
-DEFAULT = sorted([*HERE.glob("atari-*/seed-*"), *HERE.glob("pong/seed-*")])
+DEFAULT = sorted([*RESULTS.glob("atari-*/seed-*"), *RESULTS.glob("pong/seed-*")])
 
 
 def slim(run: Path) -> tuple[int, int]:

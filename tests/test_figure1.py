@@ -1,4 +1,4 @@
-"""docs/make_figure1.py, Figure 1 at this machine's scale: a tiny real queue of Humanoid runs
+"""experiments/figure1.py, Figure 1 at this machine's scale: a tiny real queue of Humanoid runs
 with 1 and 2 workers stops at the same iteration with the same θ, and is written up."""
 
 from __future__ import annotations
@@ -14,13 +14,10 @@ TINY = {"es.population": "4", "eval.every": "2", "eval.initial": "false",
 
 
 @pytest.fixture
-def mf(monkeypatch):
-    from pathlib import Path
+def mf():
+    from experiments import figure1
 
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parent.parent / "docs"))
-    import make_figure1
-
-    return make_figure1
+    return figure1
 
 
 @pytest.mark.slow
@@ -69,7 +66,7 @@ def test_the_cluster_example_is_the_cost_model_and_the_measured_speed_up(mf):
     """docs/cluster.md's worked example: the job's size and the model at 5,000 pairs on 1,440
     workers, computed here by hand from the model's parts; the measured sentence only for a
     seed compared on one CPU model."""
-    from cluster_costs import recorded_cost
+    from benchmarks.cluster_costs import recorded_cost
 
     model = recorded_cost(5_000, mf.dim())
     parts = model.parts(1_440)

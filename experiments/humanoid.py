@@ -1,15 +1,16 @@
 """The Humanoid measurement queue (issue 40): short runs on a tuning seed that choose the
-Humanoid-v5 job, written up as the last section of docs/ablations.md.
+Humanoid-v5 job, written up as the Humanoid section of docs/ablations.md.
 
-    python docs/make_humanoid.py run     # trains (or resumes, exactly) every missing run, in
-                                         # the order of VARIANTS, one at a time, through `es
-                                         # sweep`'s run loop, then `es evaluate --episodes 10`
-    python docs/make_humanoid.py write   # prints the section; `python docs/make_ablations.py
-                                         # write` puts it into docs/ablations.md
+    python -m experiments.humanoid run     # trains (or resumes, exactly) every missing run, in
+                                           # the order of VARIANTS, one at a time, through `es
+                                           # sweep`'s run loop, then `es evaluate --episodes 10`
+    python -m experiments.humanoid write   # prints the section; `python -m
+                                           # experiments.ablations write` puts it into
+                                           # docs/ablations.md
 
 Each run is jobs/humanoid.toml with a variant's overrides and `checkpoint.keep=1`, seed 100 (a
 tuning seed, never reported), 5 M timesteps, 2 workers, in
-docs/ablation-runs/humanoid/<variant>/humanoid/seed-100/.
+results/ablations/humanoid/<variant>/humanoid/seed-100/.
 
 A variant in LONGER is then continued past 5 M, in a run directory of its own
 (<variant>-long/): a copy of the finished 5 M run, resumed (exactly) to the longer budget, so
@@ -22,33 +23,32 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from _generated import (
-    DOCS,
+from benchmarks._common import RESULTS as BENCH_RESULTS
+from benchmarks._common import shown_command
+from escli import rundir
+from escli.runlog import steppings
+from escli.spec import load_spec
+from experiments.pages import (
     KEEP,
-    advance,
     cell,
-    evaluate_final,
     figures,
-    finished,
-    fork,
     job_summary,
+    long_commands,
     machine,
     main,
     marked,
     reached,
     rows,
+    run_variant,
     shown,
     started,
     train_command,
 )
-
-from escli import rundir
-from escli.runlog import steppings
-from escli.spec import load_spec
+from experiments.paths import ABLATIONS, DOCS, JOBS
 
 JOB, SEED, BUDGET, WORKERS = "humanoid", 100, 5_000_000, 2
-OUT = DOCS / "ablation-runs" / "humanoid"
-STEP_BENCH = DOCS.parent / "benchmarks" / "results" / "humanoid_step.json"  # its record
+OUT = ABLATIONS / "humanoid"
+STEP_BENCH = BENCH_RESULTS / "humanoid_step.json"  # its record
 # ARS V2 (Mania et al. 2018, Humanoid: 230 directions, all used, step 0.02, noise 0.0075,
 # states normalised with statistics of every state, the 5-per-step alive bonus removed):
 # a linear policy, plain SGD, no weight decay, every rollout feeding the statistics, the
@@ -117,13 +117,7 @@ def run_all(out: Path = OUT, budget: int = BUDGET, variants: dict = VARIANTS,
     run's final θ with `es evaluate --episodes 10` (evaluation.json); a variant in `longer`
     is then continued, as <variant>-long, to its longer budget before the next variant."""
     for variant, sets in variants.items():
-        run = advance(JOB, SEED, out / variant, {**sets, **KEEP}, budget, WORKERS)
-        evaluate_final(run, budget)
-        if variant in longer and finished(run, budget):
-            long_out = out / f"{variant}-long"
-            fork(run, run_dir(f"{variant}-long", out))
-            evaluate_final(advance(JOB, SEED, long_out, {**sets, **KEEP}, longer[variant],
-                                   WORKERS), longer[variant])
+        run_variant(JOB, SEED, out, variant, {**sets, **KEEP}, budget, WORKERS, longer.get(variant))
 
 
 def runs(variants: dict = VARIANTS, longer: dict = LONGER, budget: int = BUDGET
@@ -135,7 +129,7 @@ def runs(variants: dict = VARIANTS, longer: dict = LONGER, budget: int = BUDGET
 
 
 def measures(path: Path, budget: int) -> dict:
-    """One run's figures so far (`_generated.figures`), at the returns of LEVELS, and its
+    """One run's figures so far (`pages.figures`), at the returns of LEVELS, and its
     training evaluations as "curve": (timesteps, mean return) each."""
     return {**figures(path, budget, LEVELS), "curve": evaluations(path)}
 
@@ -192,8 +186,8 @@ def projected(points: list[tuple[int, float]]) -> str:
 
 def plot(out: Path = OUT, path: Path = FIGURE, variants: dict = VARIANTS) -> Path:
     """docs/humanoid-tuning.png: every variant's evaluation curve, the paper's 6,000, and where
-    ARS's published seed first passed it. `python docs/make_ablations.py write` draws it with
-    the page."""
+    ARS's published seed first passed it. `python -m experiments.ablations write` draws it
+    with the page."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -213,7 +207,7 @@ def plot(out: Path = OUT, path: Path = FIGURE, variants: dict = VARIANTS) -> Pat
     ax.plot([ARS_SEED_6000 / 1e6], [6_000], marker="*", ms=12, color="tab:red", ls="none",
             label="ARS's published seed (Humanoid-v1) first above 6,000")
     ax.set(xlabel="timesteps (millions)", ylabel="evaluation return (environment's reward)",
-           title=f"Humanoid-v5, tuning seed {SEED}: the variants of docs/make_humanoid.py")
+           title=f"Humanoid-v5, tuning seed {SEED}: the variants of experiments/humanoid.py")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
@@ -231,7 +225,8 @@ def stepping_note(labels: list[str], out: Path = OUT) -> str:
     bench = json.loads(STEP_BENCH.read_text(encoding="utf-8"))
     text = ("Stepping: Humanoid-v5 is stepped directly since 2026-12-23 (`env.direct`, the same "
             f"episodes and θ as gymnasium's step, {bench['ratio']:.2f} times its timesteps/s "
-            f"end to end on {bench['machine']['cpu']}, 2 workers: `{bench['command']}`); runs "
+            f"end to end on {bench['machine']['cpu']}, 2 workers: "
+            f"`{shown_command(bench['command'])}`); runs "
             "whose history does not record it were stepped through gymnasium, so timesteps/s "
             "and minutes compare only between runs stepped alike. ")
     return text + (f"Stepped directly (in part or whole): {', '.join(direct)}." if direct
@@ -242,12 +237,12 @@ def section(out: Path = OUT, budget: int = BUDGET, variants: dict = VARIANTS,
             longer: dict = LONGER) -> list[str]:
     """docs/ablations.md's Humanoid part, from the runs below `out` so far (unfinished ones
     marked, with what they reached)."""
-    base = load_spec(DOCS.parent / "jobs" / f"{JOB}.toml")
+    base = load_spec(JOBS / f"{JOB}.toml")
     lines = [
         "", "## Humanoid-v5: choosing the job", "",
         "The queue of issue 40: short runs, one at a time, that decide the Humanoid job. "
-        "Generated from the runs that `python docs/make_humanoid.py run` trains into "
-        "`docs/ablation-runs/humanoid/<variant>/humanoid/seed-100/`, in the order below; "
+        "Generated from the runs that `python -m experiments.humanoid run` trains into "
+        f"`{shown(out)}/<variant>/humanoid/seed-100/`, in the order below; "
         "each ends with `es evaluate --episodes 10` of its final θ (evaluation.json).", "",
         f"- Machine: {machine(WORKERS)}.",
         f"- Budget: {budget:,} timesteps per run (evaluation steps included); seed {SEED}, a "
@@ -272,10 +267,9 @@ def section(out: Path = OUT, budget: int = BUDGET, variants: dict = VARIANTS,
         lines += [f"# {variant}",
                   train_command(JOB, SEED, budget, out / variant, {**sets, **KEEP}, WORKERS)]
         if variant in longer:
-            long_run = shown(run_dir(f"{variant}-long", out))
             lines += [f"# {variant}-long: a copy of {variant}'s finished run, continued",
-                      f"cp -r {shown(run_dir(variant, out))} {long_run}  # without "
-                      f"evaluation.json", f"es resume {long_run} --timesteps {longer[variant]}"]
+                      *long_commands(run_dir(variant, out), run_dir(f"{variant}-long", out),
+                                     longer[variant])]
     lines += ["```", "",
               "| variant | overrides | status | last | best | 10 ep. | train length | "
               "eval length | timesteps/s | wall (min) |", "|---" * 10 + "|"]
@@ -334,4 +328,4 @@ def verdict(table: dict[str, dict], variants: dict, budget: int) -> list[str]:
 
 
 if __name__ == "__main__":
-    main("make_humanoid.py", run_all, lambda: "\n".join(section()))
+    main("experiments.humanoid", run_all, lambda: "\n".join(section()))

@@ -1,7 +1,9 @@
 """Write the README's results block and docs/results.md's generated blocks.
 
-    es report results --out results/report --complete --videos && python results/update_readme.py
-    python results/update_readme.py --check    # exit 1 if a block is not what this writes now
+    es report results --out results/report --complete --videos \
+        --exclude ablations --exclude figure1 --exclude pong-tuning
+    python -m experiments.maintenance.readme
+    python -m experiments.maintenance.readme --check    # exit 1 if a block is not what this writes now
 
 README.md, between `<!-- results:start -->` and `<!-- results:end -->`: Table 1 (the paper's
 ratios beside ours), how many seeds each row has and the time per seed, the grid figure, the
@@ -18,7 +20,7 @@ Figure 2's runs, and the figures. Nothing in a block is typed by hand.
 
 docs/cluster.md, between `<!-- results:cluster-humanoid:start -->` and its end: the worked
 example, the measured Humanoid job in the cost model at the paper's scale and Figure 1's measured
-speed-up (docs/make_figure1.py).
+speed-up (experiments/figure1.py).
 """
 
 from __future__ import annotations
@@ -39,15 +41,15 @@ from escli.reporting.tables import first_crossing
 from escli.runlog import made_on
 from escli.status import statuses
 from escli.words import listing, plural
+from experiments import figure1
+from experiments import humanoid as mh  # the tuning queue (this module has a `humanoid()`)
+from experiments.paths import DOCS, REPORT, RESULTS, ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
-RESULTS = ROOT / "results"
-REPORT = RESULTS / "report"
 README = ROOT / "README.md"
-RESULTS_MD = ROOT / "docs" / "results.md"
-CLUSTER_MD = ROOT / "docs" / "cluster.md"
-HUMANOID_TUNING = ROOT / "docs" / "ablation-runs" / "humanoid"  # docs/make_humanoid.py's runs
-HUMANOID_SEEDS = RESULTS / "humanoid-beyond"  # `results/table1.py run --table humanoid`'s runs
+RESULTS_MD = DOCS / "results.md"
+CLUSTER_MD = DOCS / "cluster.md"
+HUMANOID_TUNING = mh.OUT  # experiments/humanoid.py's runs
+HUMANOID_SEEDS = RESULTS / "humanoid-beyond"  # `python -m experiments.table1 run --table humanoid`'s runs
 REACHING = "seeds reaching TRPO's final score"  # a table1_layout.csv column
 ORDER = ["HalfCheetah", "Hopper", "InvertedDoublePendulum", "InvertedPendulum", "Swimmer",
          "Walker2d"]  # the paper's Table 1 rows
@@ -223,7 +225,7 @@ HUMANOID_SUMMARY = "Humanoid ("  # humanoid.md's note lines, one sentence per Hu
 HUMANOID_LEAD = "**Humanoid-v5, the paper's headline (section 4.3).**"  # the paragraph's bold start
 
 
-FIGURE1 = ROOT / "docs" / "figure1.md"  # docs/make_figure1.py's page, once written
+FIGURE1 = figure1.PAGE  # experiments/figure1.py's page, once written
 
 
 def humanoid() -> list[str]:
@@ -301,32 +303,16 @@ def humanoid_goal_sentence(rows: list[dict[str, str]]) -> str:
             f"{moon} of {GOAL_SEEDS} were within the {MOONSHOT_HOURS}-hour moonshot.")
 
 
-def _docs_module(name: str):
-    """A generator of docs/ (make_humanoid: the tuning page's runs, measures and projection;
-    make_figure1: Figure 1's runs and docs/cluster.md's worked example)."""
-    if str(ROOT / "docs") not in sys.path:
-        sys.path.insert(0, str(ROOT / "docs"))
-    import importlib
-
-    return importlib.import_module(name)
-
-
-def _make_humanoid():
-    return _docs_module("make_humanoid")
-
-
 def cluster_block() -> str:
     """docs/cluster.md's worked example: the measured Humanoid job at the paper's scale in the
-    cost model, and Figure 1's measured speed-up (docs/make_figure1.py's runs)."""
-    mf = _docs_module("make_figure1")
-    return "\n".join(mf.cluster_example(mf.measured()))
+    cost model, and Figure 1's measured speed-up (experiments/figure1.py's runs)."""
+    return "\n".join(figure1.cluster_example(figure1.measured()))
 
 
 def humanoid_tuning(out: Path) -> list[str]:
-    """Before any Humanoid seed is in the report: one line from docs/make_humanoid.py's tuning
+    """Before any Humanoid seed is in the report: one line from experiments/humanoid.py's tuning
     runs below `out`, the finished run whose final θ scores highest over 10 episodes, with its
     timesteps, training hours, CPU and projection; none if no run has finished."""
-    mh = _make_humanoid()
     scored = [(m["evaluate"], label, variant, budget, m) for label, variant, budget in mh.runs()
               if (m := mh.measures(mh.run_dir(label, out), budget))["status"] == "finished"
               and m["evaluate"] is not None]
@@ -347,11 +333,10 @@ def humanoid_seeds(root: Path) -> str:
     """Where the shipped seeds below `root` stand (`es status`'s timesteps, the numerics mode
     and CPU they were trained on, the last evaluation, and each one's projection), as
     sentences that follow the tuning run's or the report's; "" where none has started."""
-    mh = _make_humanoid()
     out = []
     for i, s in enumerate(statuses(root) if root.is_dir() else []):
-        who = (f"Shipped seed {s.seed} (`python results/table1.py run --table humanoid`)" if i == 0
-               else f"Seed {s.seed}")
+        who = (f"Shipped seed {s.seed} (`python -m experiments.table1 run --table humanoid`)"
+               if i == 0 else f"Seed {s.seed}")
         last = f"{s.last_eval:,.0f}" if s.last_eval is not None else "still to come"
         reached = s.best_eval is not None and s.best_eval >= paper.HUMANOID_SOLVED  # no projection
         where = (f"finished at {s.timesteps / 1e6:.1f} M timesteps"
@@ -680,7 +665,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"updated {path.relative_to(ROOT)}")
     if check and stale:
         print("out of date: " + listing(str(p.relative_to(ROOT)) for p in stale)
-              + " (run `python results/update_readme.py`)")
+              + " (run `python -m experiments.maintenance.readme`)")
         return 1
     return 0
 

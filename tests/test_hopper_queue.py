@@ -1,4 +1,4 @@
-"""docs/make_hopper.py, the plateau queues of issue 41 (Hopper's, and docs/make_walker2d.py's):
+"""experiments/hopper.py, the plateau queues of issue 41 (Hopper's, and experiments/walker2d.py's):
 their variants are valid job specs (a continuous Hopper head included), they run seed by seed,
 their sections follow the Humanoid one at the end of docs/ablations.md, and a tiny real queue
 trains, evaluates and is written up."""
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import pytest
-from test_make_humanoid import check_scored
+from test_humanoid_queue import check_scored
 
 from escli import rundir
 from escli.policies.heads import make_head
@@ -22,18 +22,17 @@ JOB = ROOT / "jobs" / "beyond" / "hopper.toml"
 
 
 @pytest.fixture
-def mh(monkeypatch):
-    monkeypatch.syspath_prepend(str(ROOT / "docs"))
-    import make_hopper
+def mh():
+    from experiments import hopper
 
-    return make_hopper
+    return hopper
 
 
 @pytest.fixture
 def walker(mh):
-    import make_walker2d
+    from experiments.walker2d import WALKER2D
 
-    return make_walker2d.WALKER2D
+    return WALKER2D
 
 
 def test_every_variant_is_a_valid_spec(mh):
@@ -50,7 +49,7 @@ def test_every_variant_is_a_valid_spec(mh):
     assert load_spec(JOB, ["es.top_directions=20"]).es.top_directions == 20
     assert {lv.progress_pct: lv.trpo_score for lv in paper.levels_for("Hopper-v5")} == q.trpo
     assert round(q.trpo[100]) == 3403  # TRPO's final Hopper score, from table3.csv
-    assert mh.run_dir("base", 100) == ROOT / "docs/ablation-runs/hopper/base/hopper-beyond/seed-100"
+    assert mh.run_dir("base", 100) == ROOT / "results/ablations/hopper/base/hopper-beyond/seed-100"
 
 
 def test_walker2ds_queue_is_its_shipped_job_to_12_5_and_25_million(mh, walker):
@@ -63,22 +62,27 @@ def test_walker2ds_queue_is_its_shipped_job_to_12_5_and_25_million(mh, walker):
     assert round(walker.trpo[100]) == 3830  # TRPO's final Walker2d score, from table3.csv
     assert mh.runs(walker) == [("base", "base", 12_500_000), ("base-long", "base", 25_000_000)]
     assert mh.run_dir("base-long", 101, walker) == (
-        ROOT / "docs/ablation-runs/walker2d/base-long/walker2d-beyond/seed-101")
+        ROOT / "results/ablations/walker2d/base-long/walker2d-beyond/seed-101")
     lines = mh.section(walker)
     assert lines[1] == "## Walker2d-v5: a longer budget"
     assert "es train jobs/beyond/walker2d.toml --seed 102 --timesteps 12500000 --out " \
-           "docs/ablation-runs/walker2d/base --workers 2 --quiet --set checkpoint.keep=1" in lines
+           "results/ablations/walker2d/base --workers 2 --quiet --set checkpoint.keep=1" in lines
     assert any(line.startswith("- Every run: `jobs/beyond/walker2d.toml` (Walker2d-v5,")
                for line in lines)
 
 
 def test_the_queue_runs_seed_by_seed(mh, monkeypatch):
+    """Through experiments.pages.run_variant, the queue's one step (shared with the Humanoid
+    queue): its run loop, evaluation and fork, recorded here instead of run."""
+    from experiments import pages
+
     calls = []
-    monkeypatch.setattr(mh, "advance", lambda *a: calls.append(a) or a)
-    monkeypatch.setattr(mh, "evaluate_final", lambda run, budget: calls.append(("eval", budget)))
-    monkeypatch.setattr(mh, "finished", lambda run, budget: True)
-    monkeypatch.setattr(mh, "fork", lambda run, copy: calls.append(("fork", run[2].name,
-                                                                    copy.parts[-3])))
+    monkeypatch.setattr(pages, "advance", lambda *a: calls.append(a)
+                        or rundir.run_dir_for("hopper-beyond", a[1], a[2]))
+    monkeypatch.setattr(pages, "evaluate_final", lambda run, budget: calls.append(("eval", budget)))
+    monkeypatch.setattr(pages, "finished", lambda run, budget: True)
+    monkeypatch.setattr(pages, "fork", lambda run, copy: calls.append(("fork", run.parts[-3],
+                                                                       copy.parts[-3])))
     mh.run_all()
     q = mh.HOPPER
     trains = [c for c in calls if c[0] == "beyond/hopper"]

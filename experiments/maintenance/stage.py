@@ -1,6 +1,6 @@
 """Stage run directories for a commit, as the project ships them.
 
-    python results/stage.py [DIR ...]     # default: results/
+    python -m experiments.maintenance.stage [DIR ...]     # default: results/
 
 For every run below each DIR (escli.rundir.find_runs: job.toml and progress.csv):
 job.toml, progress.csv, evaluation.json, history.jsonl and checkpoints/best.npz if present,
@@ -17,12 +17,11 @@ from pathlib import Path
 
 from escli import rundir
 from escli.checkpoint import BEST, CheckpointStore
-
-HERE = Path(__file__).resolve().parent
+from experiments.paths import RESULTS
 
 
 def git(*args: str) -> str:
-    return subprocess.run(["git", *args], cwd=HERE, check=True, capture_output=True,
+    return subprocess.run(["git", *args], cwd=RESULTS, check=True, capture_output=True,
                           text=True).stdout
 
 
@@ -46,7 +45,7 @@ def stage(root: Path) -> None:
 
 
 def main() -> None:
-    for root in [Path(a).resolve() for a in sys.argv[1:]] or [HERE]:
+    for root in [Path(a).resolve() for a in sys.argv[1:]] or [RESULTS]:
         stage(root)
 
 

@@ -1,19 +1,22 @@
 """The ablation behind the defaults: each choice of "Faithful by default" against its
 alternative, made by `es` itself, written up into docs/ablations.md.
 
-    python docs/make_ablations.py run      # trains every missing run (resumes unfinished ones)
-                                           # through `es sweep`'s run loop (escli.sweep.advance)
-    python docs/make_ablations.py write    # docs/ablations.md from the recorded runs, with
-                                           # docs/make_humanoid.py's section, then
-                                           # docs/make_hopper.py's and
-                                           # docs/make_walker2d.py's, at its end
+    python -m experiments.ablations run      # trains every missing run (resumes unfinished
+                                             # ones) through `es sweep`'s run loop
+                                             # (escli.sweep.advance)
+    python -m experiments.ablations write    # docs/ablations.md from the recorded runs, with
+                                             # experiments/humanoid.py's section, then
+                                             # experiments/hopper.py's and
+                                             # experiments/walker2d.py's, at its end
 
 The base configuration is the reference code's behaviour (openai/evolution-strategies-starter):
 independent reset seeds for the two members of a pair, the environment's own episode limit,
 each rollout recording observation statistics with probability 0.01. Each variant changes one
 choice and keeps the rest. Seeds 100 and 101 are tuning seeds, never reported in Table 1
-(which uses seeds 0-5). Runs go to docs/ablation-runs/<variant>/<job>/seed-<N>/ (not results/,
-so that `es report results` holds the Table 1 runs only).
+(which uses seeds 0-5). Runs go to results/ablations/<variant>/<job>/seed-<N>/, tuning runs
+beside the shipped ones (experiments.paths.TUNING), in none of the report's tables. The reading
+of the tables, the decision rule written down before the last runs finished and its outcome,
+is CONCLUSIONS below, written by a person; `write` puts it after the tables.
 """
 
 from __future__ import annotations
@@ -24,17 +27,17 @@ import platform
 from pathlib import Path
 
 import numpy as np
-from _generated import advance, evaluate_final, finished, main, rows, train_command, write_page
-from make_hopper import section as hopper_section
-from make_humanoid import plot as humanoid_plot
-from make_humanoid import section as humanoid_section
-from make_walker2d import WALKER2D
 
 from escli import rundir
 from escli.reporting import paper
+from experiments.hopper import section as hopper_section
+from experiments.humanoid import plot as humanoid_plot
+from experiments.humanoid import section as humanoid_section
+from experiments.pages import advance, evaluate_final, finished, main, rows, train_command, write_page
+from experiments.paths import ABLATIONS
+from experiments.walker2d import WALKER2D
 
-ROOT = Path(__file__).resolve().parent.parent
-OUT = ROOT / "docs" / "ablation-runs"
+OUT = ABLATIONS
 SEEDS = (100, 101)
 BUDGET = 2_000_000  # timesteps per run (evaluation steps included, as everywhere in es)
 ENVS = {  # job file → gymnasium id (the TRPO scores of escli/reporting/data/table3.csv are per id)
@@ -77,6 +80,43 @@ LONG_VARIANTS = {"shift-0": {"es.reward_shift": "0"},  # run directory → its o
 SHIFTS = ("shift-0", "shift-1")
 POPULATIONS = ("shift-0", "population-80")  # shift-0: the shipped job, 40 pairs
 SHIFT_LEVELS = (75, 100)  # TRPO's score at these % of its training (table3.csv)
+
+
+# The reading of the one-choice tables above, written by a person (in the page after them)
+CONCLUSIONS = """\
+## Decision rule (written down before the last runs finished)
+
+For each choice, the variant replaces the reference's behaviour as the default only if its
+mean evaluation return at 2 M timesteps (over the seeds) is higher than the reference's on at
+least 3 of the environments it was run on (2 of 2 for action noise), and it does not reach
+TRPO's 50 % score later on any environment where both reach it. A tie (HalfCheetah and Swimmer
+never end early, so the adaptive cap cannot bind there and both variants are identical) counts
+for the reference. Otherwise the reference's behaviour stays the default, which is also the
+rule the issue set: faithful unless measured better.
+
+Two seeds at 2 M timesteps is a small, noisy sample (seed-to-seed differences within a variant
+are as large as the differences between variants); the table is evidence for the defaults, not
+a ranking of the variants.
+
+## Outcome
+
+Mean evaluation return at 2 M timesteps, variant against the reference (from the tables above):
+
+| choice | Hopper | Walker2d | HalfCheetah | Swimmer | better on | default |
+|---|---|---|---|---|---|---|
+| `pair_seeds = "shared"` | 1,778 vs 1,569 | 954 vs 1,084 | 2,563 vs 2,779 | 244 vs 131 | 2 of 4 | `"independent"` (the reference) |
+| `episode_cap = "adaptive"` | 1,701 vs 1,569 | 1,055 vs 1,084 | identical | identical | 1 of 4 | `"env"` (the reference) |
+| `obs_norm_prob = 0.1` | 1,068 vs 1,569 | 1,008 vs 1,084 | 2,932 vs 2,779 | 291 vs 131 | 2 of 4 | `0.01` (the reference) |
+| `action_noise_std = 0.01` | — (bins) | 995 vs 1,084 | 2,342 vs 2,779 | — (bins) | 0 of 2 | `0.0` (differs from the reference's config) |
+
+So the defaults and the six Table 1 jobs are the reference code's behaviour, with one
+exception: the reference's humanoid configuration adds action noise of standard deviation 0.01
+to training rollouts, and here that was worse on both continuous-action environments (by 8 %
+on Walker2d and 16 % on HalfCheetah at 2 M timesteps), so `es` uses none
+(`policy.action_noise_std = 0.0`; set it to 0.01 for the reference's behaviour). Common random
+numbers (`shared`) and a higher recording rate helped on Swimmer and hurt on two of the other
+three; we have not measured why. With two seeds these differences are within the seed-to-seed
+spread (see the per-run table), which is why the rule falls back to the reference."""  # noqa: E501
 
 
 def shift_command(variant: str, job: str, seed: int) -> str:
@@ -154,8 +194,8 @@ def write() -> Path:
     lines = [
         "# Ablation: the reference's behaviour against ours, one choice at a time",
         "",
-        "Generated by `python docs/make_ablations.py write` from the runs that "
-        "`python docs/make_ablations.py run` trained into `docs/ablation-runs/` (their "
+        "Generated by `python -m experiments.ablations write` from the runs that "
+        "`python -m experiments.ablations run` trained into `results/ablations/` (their "
         "`job.toml` and `progress.csv` are committed). Do not edit by hand.",
         "",
         f"- Machine: {os.cpu_count()} cores ({platform.machine()}, {platform.system()}), "
@@ -213,7 +253,7 @@ def write() -> Path:
                 lines.append(f"| {variant} | {env_id} | {s} | " + " | ".join(cells)
                              + f" | {t50} | {m['wall_s']:,.0f} |")
     humanoid_plot()
-    return write_page("ablations", lines,
+    return write_page("ablations", [*lines, "", CONCLUSIONS],
                       shift_section() + population_section() + humanoid_section()
                       + hopper_section() + hopper_section(WALKER2D))
 
@@ -315,4 +355,4 @@ def long_section(title: str, intro: str, variants: tuple[str, ...], example: str
 
 
 if __name__ == "__main__":
-    main("make_ablations.py", run_all, write)
+    main("experiments.ablations", run_all, write)

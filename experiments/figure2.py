@@ -1,8 +1,9 @@
 """The paper's Figure 2 at this machine's scale: Pong with frame skip 1, 2, 3 and 4, the same
 number of weight updates each.
 
-    python results/figure2.py run [--updates N] [--seed S]   # train (or resume) the four runs
-    es report results --out results/report                   # draws the figure, among the rest
+    python -m experiments.figure2 run [--updates N] [--seed S]   # train (or resume) the four runs
+    es report results --out results/report --exclude ablations --exclude figure1 \
+        --exclude pong-tuning                                   # draws the figure, among the rest
 
 Each run is `es train jobs/pong.toml --set env.frame_skip=K --set name=pong-fs<K>` with a budget
 of N updates (`budget.iterations`), so all four make the same number of updates, as in the
@@ -22,10 +23,10 @@ from pathlib import Path
 
 from escli import rundir
 from escli.spec import load_spec
+from experiments.paths import RESULTS, ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 ES = str(Path(sys.executable).with_name("es"))
-OUT = ROOT / "results" / "figure2"
+OUT = RESULTS / "figure2"
 SKIPS = (1, 2, 3, 4)
 
 

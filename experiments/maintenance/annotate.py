@@ -1,7 +1,7 @@
 """Write the shipped runs' reconstructed CPUs into their history.jsonl.
 
-    python results/annotate.py            # from the repository root
-    python results/annotate.py --check    # only say which history.jsonl files would change
+    python -m experiments.maintenance.annotate            # from the repository root
+    python -m experiments.maintenance.annotate --check    # only say which history.jsonl files would change
 
 The shipped runs were trained natively (θ's float32 sums depend on the CPU's BLAS kernels)
 before a run recorded its CPU. `results/provenance.json` reconstructs, per run directory
@@ -25,7 +25,8 @@ Idempotent: an existing "recorded" line for a range that provenance.json lists i
 other lines are kept as they are, and a file whose content would not change is not written.
 Each file is written atomically (`rundir.atomic_write`) while holding the run's lock, so a
 running `es resume` is never raced (such a run is skipped and named; the exit status is 1).
-`--check` takes no lock.
+`--check` takes no lock. The tuning runs below results/ (experiments.paths.TUNING) are not
+shipped runs and are left alone.
 """
 
 from __future__ import annotations
@@ -39,9 +40,9 @@ from pathlib import Path
 
 from escli import runlock
 from escli.errors import UsageError
-from escli.rundir import atomic_write, find_runs, history_file, progress_file
+from escli.rundir import atomic_write, history_file, progress_file
+from experiments.paths import RESULTS, shipped_runs
 
-RESULTS = Path(__file__).resolve().parent
 PROVENANCE = RESULTS / "provenance.json"
 CONFIDENCES = ("known", "likely", "unknown")
 
@@ -106,8 +107,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="write nothing; list the history.jsonl files that would change")
     args = parser.parse_args(argv)
     provenance = json.loads(PROVENANCE.read_text(encoding="utf-8"))
-    runs = {str(r.relative_to(RESULTS)): r for r in find_runs(RESULTS)
-            if r.relative_to(RESULTS).parts[0] != "report"}
+    runs = {str(r.relative_to(RESULTS)): r for r in shipped_runs(RESULTS)}
     missing = sorted(set(runs) - set(provenance))
     unknown = sorted(set(provenance) - set(runs))
     if unknown:

@@ -1,8 +1,8 @@
-"""What docs/make_ablations.py, docs/make_humanoid.py, docs/make_hopper.py (with
-make_walker2d.py, its second queue) and docs/make_pong_tuning.py share: training and evaluating
-their runs, reading their progress and figures, the lines and cells their sections have in
-common, writing a generated page with its hand-written reading appended, and their `run|write`
-command line."""
+"""What the page generators experiments/ablations.py, humanoid.py, hopper.py (with
+walker2d.py, its second queue), figure1.py and pong_tuning.py share: training and evaluating
+their runs (a queue's variant and its -long continuation included), reading their progress and
+figures, the lines and cells their sections have in common, writing a generated page, and
+their `run|write` command line (`python -m experiments.NAME run|write`)."""
 
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ import escli
 from escli import rundir
 from escli.numerics import cpu_model
 from escli.runlog import ProgressLog, SilentReporter
+from experiments.paths import DOCS, JOBS, ROOT
 
-DOCS = Path(__file__).resolve().parent
 KEEP = {"checkpoint.keep": "1"}  # on every measured run: the final checkpoint is all `es evaluate` needs
 
 
@@ -41,7 +41,7 @@ def finished(run: Path, budget: int) -> bool:
     evals = [float(r["eval_return_mean"]) for r in progress if r["eval_return_mean"]]
     limits = load_spec(rundir.job_file(run)).budget.model_copy(
         update={"timesteps": budget, "iterations": 0, "wall_seconds": 0.0})
-    return limits.spent(int(progress[-1]["timesteps"]), 0, 0.0, max(evals, default=None)) is not None
+    return limits.spent(int(progress[-1]["timesteps"]), 0, 0.0, limits.held(evals)) is not None
 
 
 def advance(job: str, seed: int, out: Path, sets: dict[str, str], timesteps: int,
@@ -53,9 +53,8 @@ def advance(job: str, seed: int, out: Path, sets: dict[str, str], timesteps: int
     from escli.sweep import advance as sweep_advance
     from escli.sweep import spent
 
-    root = DOCS.parent
     items = [f"{k}={v}" for k, v in sets.items()] + [f"budget.timesteps={timesteps}"]
-    spec = override(load_spec(root / "jobs" / f"{job}.toml", items), {"seed": seed})
+    spec = override(load_spec(JOBS / f"{job}.toml", items), {"seed": seed})
     run = rundir.run_dir_for(spec.name, seed, out)
     if not (rundir.is_run(run) and spent(run, spec)):  # what sweep_advance will do
         print(f"{shown(run)}: {'resume' if started(run) else 'train'}", flush=True)
@@ -72,6 +71,28 @@ def fork(run: Path, copy: Path) -> None:
     shutil.copytree(run, tmp, ignore=shutil.ignore_patterns(rundir.EVALUATION_FILE,
                                                             rundir.LOCK_FILE))
     tmp.rename(copy)
+
+
+def run_variant(job: str, seed: int, out: Path, variant: str, sets: dict[str, str], budget: int,
+                workers: int, longer: int | None = None) -> Path:
+    """One variant of a tuning queue (experiments/humanoid.py's, hopper.py's): its run below
+    `out`/<variant>, brought to `budget` and its final θ scored (`es evaluate --episodes 10`);
+    with a `longer` budget, once that run has finished, a copy of it below `out`/<variant>-long
+    (`fork`), continued to `longer` and scored in turn. Returns the variant's run."""
+    run = advance(job, seed, out / variant, sets, budget, workers)
+    evaluate_final(run, budget)
+    if longer is not None and finished(run, budget):
+        long_out = out / f"{variant}-long"
+        fork(run, long_out / run.relative_to(out / variant))
+        evaluate_final(advance(job, seed, long_out, sets, longer, workers), longer)
+    return run
+
+
+def long_commands(run: Path, long_run: Path, budget: int) -> list[str]:
+    """The shell lines of a -long run: `run` copied to `long_run` (as `fork` does) and resumed
+    to `budget`."""
+    return [f"cp -r {shown(run)} {shown(long_run)}  # without evaluation.json",
+            f"es resume {shown(long_run)} --timesteps {budget}"]
 
 
 def evaluate_final(run: Path, budget: int, episodes: int = 10) -> None:
@@ -163,7 +184,7 @@ def train_command(job: str, seed: int, timesteps: int, out: Path, sets: dict[str
 def shown(path: Path) -> str:
     """`path` as a page shows it: relative to the repository when it is inside it."""
     path = Path(path).resolve()
-    return str(path.relative_to(DOCS.parent) if path.is_relative_to(DOCS.parent) else path)
+    return str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)
 
 
 def started(run: Path) -> bool:
@@ -172,18 +193,17 @@ def started(run: Path) -> bool:
 
 
 def write_page(name: str, lines: list[str], tail: list[str] = ()) -> Path:
-    """docs/<name>.md from `lines`, then docs/<name>-conclusions.md if a person wrote one, then
-    `tail` (a later experiment's part, with its own reading)."""
-    conclusions = DOCS / f"{name}-conclusions.md"
-    if conclusions.is_file():  # the reading of the table, written by a person, kept beside it
-        lines = [*lines, "", conclusions.read_text(encoding="utf-8").rstrip()]
+    """docs/<name>.md from `lines`, then `tail` (a later experiment's part, with its own
+    reading)."""
     lines = [*lines, *tail]
     path = DOCS / f"{name}.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
 
-def main(script: str, run_all, write) -> None:
+def main(module: str, run_all, write) -> None:
+    """`python -m <module> run|write`: `run_all()` (an `EsError` is one line and its exit
+    status), or print what `write()` returns."""
     if sys.argv[1:] == ["run"]:
         try:
             run_all()
@@ -193,4 +213,4 @@ def main(script: str, run_all, write) -> None:
     elif sys.argv[1:] == ["write"]:
         print(write())
     else:
-        sys.exit(f"usage: python docs/{script} run|write")
+        sys.exit(f"usage: python -m {module} run|write")

@@ -1,4 +1,4 @@
-"""docs/make_humanoid.py, the Humanoid measurement queue: its variants are valid job specs, its
+"""experiments/humanoid.py, the Humanoid measurement queue: its variants are valid job specs, its
 section ends docs/ablations.md, and a tiny real queue trains, evaluates and is written up."""
 
 from __future__ import annotations
@@ -18,11 +18,10 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture
-def mh(monkeypatch):
-    monkeypatch.syspath_prepend(str(ROOT / "docs"))
-    import make_humanoid
+def mh():
+    from experiments import humanoid
 
-    return make_humanoid
+    return humanoid
 
 
 def test_every_variant_is_a_valid_spec(mh):
@@ -33,32 +32,30 @@ def test_every_variant_is_a_valid_spec(mh):
     assert load_spec(ROOT / "jobs" / "humanoid.toml", ["policy.hidden=[]"]).policy.hidden == []
 
 
-@pytest.mark.parametrize("script", ["make_humanoid", "make_hopper", "make_walker2d"])
-def test_write_prints_the_section_and_make_ablations_appends_each(script, monkeypatch):
-    """Each queue's `write` prints its section and leaves docs/ablations.md as it is; the
-    page that make_ablations writes ends with the Humanoid section, then the Hopper one, then
-    Walker2d's."""
-    monkeypatch.syspath_prepend(str(ROOT / "docs"))
-    import make_ablations
-    import make_hopper
-    import make_humanoid
-    import make_walker2d
+@pytest.mark.parametrize("module", ["humanoid", "hopper", "walker2d"])
+def test_write_prints_the_section_and_ablations_appends_each(module, monkeypatch):
+    """Each queue's `write` (`python -m experiments.<module> write`) prints its section and
+    leaves docs/ablations.md as it is; the page that experiments.ablations writes holds the
+    hand-written reading after its tables, and ends with the Humanoid section, then the Hopper
+    one, then Walker2d's."""
+    from experiments import ablations, hopper, humanoid, walker2d
 
     page = (ROOT / "docs" / "ablations.md").read_bytes()
-    out = subprocess.run([sys.executable, f"docs/{script}.py", "write"], cwd=ROOT,
+    out = subprocess.run([sys.executable, "-m", f"experiments.{module}", "write"], cwd=ROOT,
                          capture_output=True, text=True, check=True).stdout
-    section = {"make_humanoid": make_humanoid.section, "make_hopper": make_hopper.section,
-               "make_walker2d": lambda: make_hopper.section(make_walker2d.WALKER2D)}[script]
+    section = {"humanoid": humanoid.section, "hopper": hopper.section,
+               "walker2d": lambda: hopper.section(walker2d.WALKER2D)}[module]
     assert out == "\n".join(section()) + "\n"
     assert (ROOT / "docs" / "ablations.md").read_bytes() == page  # printed, not written
     pages, plots = [], []
-    monkeypatch.setattr(make_ablations, "write_page", lambda *a: pages.append(a))
-    monkeypatch.setattr(make_ablations, "humanoid_plot", lambda: plots.append(1))
-    make_ablations.write()
+    monkeypatch.setattr(ablations, "write_page", lambda *a: pages.append(a))
+    monkeypatch.setattr(ablations, "humanoid_plot", lambda: plots.append(1))
+    ablations.write()
     assert plots == [1]  # the page comes with its Humanoid figure
-    tail = [*make_humanoid.section(), *make_hopper.section(),
-            *make_hopper.section(make_walker2d.WALKER2D)]
+    tail = [*humanoid.section(), *hopper.section(), *hopper.section(walker2d.WALKER2D)]
     assert pages[0][0] == "ablations" and pages[0][2][-len(tail):] == tail
+    assert pages[0][1][-1] == ablations.CONCLUSIONS  # the reading, after the tables
+    assert ablations.CONCLUSIONS.startswith("## Decision rule")
 
 
 def check_scored(measures, path: Path, budget: int) -> list[dict[str, str]]:
@@ -134,11 +131,10 @@ def _run_with_evaluations(root: Path, eval_return: float | None, rows) -> Path:
     return run
 
 
-def test_a_docs_run_stopped_by_its_eval_return_is_finished(monkeypatch, tmp_path):
-    """`_generated.finished` (which `evaluate_final` asks): the timesteps budget, or an
+def test_a_docs_run_stopped_by_its_eval_return_is_finished(tmp_path):
+    """`pages.finished` (which `evaluate_final` asks): the timesteps budget, or an
     evaluation at or above the job's `budget.eval_return`; 599.9 is not 600."""
-    monkeypatch.syspath_prepend(str(ROOT / "docs"))
-    from _generated import finished
+    from experiments.pages import finished
 
     assert finished(_run_with_evaluations(tmp_path / "a", 600, [(0, 100), (400, 600)]), 1000)
     assert not finished(_run_with_evaluations(tmp_path / "b", 600, [(0, 100), (400, 599.9)]), 1000)
