@@ -155,33 +155,35 @@ def test_a_changed_report_changes_the_readme_with_no_hand_edit(tmp_path, monkeyp
     report.mkdir()
     for f in REPORT.glob("*.*"):
         (report / f.name).write_bytes(f.read_bytes())
-    layout = (report / "table1_layout.csv").read_text(encoding="utf-8")
-    row = next(r for r in _csv("table1_layout.csv") if r["environment (job)"].startswith("Swimmer"))
-    old = row["ours 25%"]
-    (report / "table1_layout.csv").write_text(layout.replace(old, "0.01 (0.01–0.01)", 1),
-                                              encoding="utf-8")
+    rows = _csv("table1.csv")
+    row = next(r for r in rows if r["environment (job)"].startswith("Swimmer") and r["level"] == "25%")
+    row["our ratio"] = "0.01"
+    with open(report / "table1.csv", "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
     monkeypatch.setattr(update, "REPORT", report)
-    block = update.block()
-    line = next(x for x in block.splitlines() if x.startswith("| Swimmer |"))
-    assert "| 0.01 (0.01–0.01) |" in line and old not in line
+    line = next(x for x in update.block().splitlines() if x.startswith("| Swimmer |"))
+    assert f"| 0.01 · {row[MEDIAN].split(' ')[0]} |" in line
 
 
-def _readme_rows(title: str) -> tuple[list[str], str]:
-    """The README's table below the bold `title`: its rows' lines (header left out), and the
-    paragraph line under it."""
+MEDIAN = "seeds' ratios: median (min–max)"
+
+
+def _readme_rows(title: str) -> list[str]:
+    """The README's table below the bold `title`: its rows' lines (header left out)."""
     text = README.read_text(encoding="utf-8")
     lines = text[text.index(f"**{title}**"):].splitlines()
     first = next(i for i, line in enumerate(lines) if line.startswith("| ")) + 2
     end = next(i for i in range(first, len(lines)) if not lines[i].startswith("| "))
-    return lines[first:end], lines[end + 1]
+    return lines[first:end]
 
 
 def _readme_table(title: str) -> dict[str, list[str]]:
     """The README's table below the bold `title`: environment or game → its cells."""
     rows = {}
-    for line in _readme_rows(title)[0]:
+    for line in _readme_rows(title):
         cells = [c.strip() for c in line.strip("|").split("|")]
-        cells[0] = cells[0].removesuffix(" †")  # a row with a seed that crossed CPUs or modes
         rows[f"{cells[0]} {cells[1]}" if title.startswith("Table 2") else cells[0]] = cells
     return rows
 
@@ -195,20 +197,23 @@ def _finished(stem: str) -> dict[str, int]:
     return done
 
 
-@pytest.mark.parametrize("title,stem", [("Table 1.", "table1"),
-                                        ("Table 1, es beyond the paper.", "table1_beyond")])
+@pytest.mark.parametrize("title,stem", [("Table 1", "table1"),
+                                        ("Table 1, es beyond the paper", "table1_beyond")])
 def test_readme_table1_cells_are_the_report_csvs(title, stem):
-    """Each README Table 1 cell is the report's (results/report/*_layout.csv, *_runs.csv)."""
+    """Each README Table 1 cell is the report's: the paper's ratios, then ours as 'mean curve ·
+    median seed' (results/report/*.csv), seeds reaching, seeds done (*_runs.csv)."""
     readme = _readme_table(title)
     layout = {r["environment (job)"].split(" (")[0]: r for r in _csv(f"{stem}_layout.csv")}
     if stem == "table1_beyond":  # the README shows the rows that depart from the paper
         layout = {env: r for env, r in layout.items()
                   if r["differs from the paper"] != "nothing (Table 1's row)"}
     assert set(readme) == set(layout)
+    levels = {(r["environment (job)"].split(" (")[0], r["level"]): r for r in _csv(f"{stem}.csv")}
     done = _finished(stem)
     for env, row in layout.items():
+        ours = [levels[env, f"{p}%"] for p in (25, 50, 75, 100)]
         expected = [env, *[row[f"paper {p}%"] for p in (25, 50, 75, 100)],
-                    *[row[f"ours {p}%"] for p in (25, 50, 75, 100)],
+                    *[f"{r['our ratio']} · {r[MEDIAN].split(' ')[0]}" for r in ours],
                     row["seeds reaching TRPO's final score"], f"{done.get(env, 0)} of 6"]
         assert readme[env][:len(expected)] == expected, env
 
@@ -222,49 +227,49 @@ def test_a_run_crossed_cpus_or_modes_when_its_made_on_names_two(made, expected):
     assert _update_readme().crossed(made) is expected
 
 
-def test_a_seed_that_crossed_cpus_is_marked_and_named(tmp_path, monkeypatch):
+def test_the_provenance_table_lists_the_runs_that_crossed_cpus_or_modes(tmp_path, monkeypatch):
     update = _update_readme()
     made = "made on (numerics · CPU)"
     with open(tmp_path / "table1_runs.csv", "w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, ["env", "seed", made])
+        w = csv.DictWriter(f, ["job", "env", "seed", made])
         w.writeheader()
-        w.writerows([{"env": "Walker2d-v5", "seed": "3", made: "native on Intel Xeon, AMD EPYC"},
-                     {"env": "Walker2d-v5", "seed": "4", made: "portable on AMD EPYC"},
-                     {"env": "Hopper-v5", "seed": "0", made: "native on Intel Xeon"}])
+        w.writerows([{"job": "walker2d", "env": "Walker2d-v5", "seed": "3",
+                      made: "native on Intel Xeon, AMD EPYC"},
+                     {"job": "walker2d", "env": "Walker2d-v5", "seed": "4", made: "portable on AMD EPYC"},
+                     {"job": "hopper", "env": "Hopper-v5", "seed": "0", made: "native on Intel Xeon"}])
     monkeypatch.setattr(update, "REPORT", tmp_path)
-    assert update.made_on_sentence("table1", ["Hopper", "Walker2d"]) == (
-        "† A seed trained in more than one numerics mode or on more than one CPU: Walker2d seed 3 "
-        "(native on Intel Xeon, AMD EPYC); retraining it from its job.toml gives its θ on no "
-        "single CPU. Every other seed was trained in one mode, on one CPU where its history "
-        "records the CPU.")
-    assert update.made_on_sentence("table1", ["Hopper"]).startswith("Every seed was trained")
-
-
-@pytest.mark.parametrize("title,stem", [("Table 1.", "table1"),
-                                        ("Table 1, es beyond the paper.", "table1_beyond")])
-def test_readme_marks_the_rows_with_a_seed_that_crossed_cpus_or_modes(title, stem):
-    """† beside exactly the rows whose runs CSV has a seed made in two modes or on two CPUs,
-    and the sentence under the table names each such seed."""
-    update = _update_readme()
-    rows, sentence = _readme_rows(title)
-    envs = [line.strip("|").split("|")[0].strip() for line in rows]
-    crossed = [r for r in _csv(f"{stem}_runs.csv") if update.crossed(r["made on (numerics · CPU)"])]
-    assert {e.removesuffix(" †") for e in envs if e.endswith(" †")} \
-        == {r["env"].removesuffix("-v5") for r in crossed}
-    assert "numerics mode" in sentence
-    for r in crossed:
-        assert f"{r['env'].removesuffix('-v5')} seed {r['seed']} (" in sentence
+    assert update.provenance_block().splitlines()[2:] == [
+        "| walker2d | 3 | native on Intel Xeon, AMD EPYC |"]
+    (tmp_path / "table1_runs.csv").unlink()
+    assert update.provenance_block().startswith("Every run of the tables was trained in one")
 
 
 def test_readme_table2_cells_are_the_report_csv():
-    readme = _readme_table("Table 2, Atari.")
-    section = README.read_text(encoding="utf-8").split("**Table 2, Atari.**")[1].splitlines()
+    readme = _readme_table("Table 2, Atari")
+    section = README.read_text(encoding="utf-8").split("**Table 2, Atari**")[1].splitlines()
     header = next(line for line in section if line.startswith("| "))
     columns = [c.strip() for c in header.strip().strip("|").split("|")]
     report = _csv("table2.csv")
     assert len(readme) == len(report)
     for r in report:
         assert readme[f"{r['game']} {r['job']}"] == [r[c] for c in columns]
+
+
+def test_the_readme_prose_has_no_long_sentence_and_no_figure_outside_the_block():
+    """Outside the generated block and the code blocks, no sentence is longer than 60 words and
+    no result figure is typed (years, versions and table names aside); under 200 lines."""
+    text = README.read_text(encoding="utf-8")
+    assert len(text.splitlines()) < 200
+    prose = re.sub(r"<!-- results:start -->.*?<!-- results:end -->", "", text, flags=re.S)
+    prose = re.sub(r"```.*?```", "", prose, flags=re.S)
+    prose = re.sub(r"\]\([^)]*\)|`[^`]*`", "", prose)  # links' targets and code spans
+    for paragraph in prose.split("\n\n"):
+        for sentence in re.split(r"(?<=[.!?])\s+", " ".join(paragraph.split())):
+            assert len(sentence.split()) <= 60, sentence
+    allowed = re.compile(r"(Table [12]|Python 3\.11|\(2017\)|1703\.03864|clone --depth 1|"
+                         r"about \d+ MB)")
+    figures = re.findall(r"(?<![\w./-])\d[\d,.]*(?!\w)", allowed.sub("", prose))  # not in names
+    assert figures == [], figures
 
 
 SPEED = re.compile(r"×|\d\s*x\b|faster|slower|speed|quick|steps?/s|timesteps/s|frames/s|fps\b|"

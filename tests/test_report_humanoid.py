@@ -206,93 +206,47 @@ def _update_readme():
     return readme
 
 
-def test_the_readme_block_has_the_humanoid_sentence_only_with_a_humanoid_run(two_seeds, tmp_path,
-                                                                             monkeypatch):
-    """The shipped report's files, then the same with a Humanoid page: two lines more (a blank
-    one and the sentence), and the README stays under 200 lines."""
+def test_the_readme_block_has_the_humanoid_table_only_with_a_humanoid_run(two_seeds, tmp_path,
+                                                                          monkeypatch):
+    """The shipped report's files without a Humanoid page: no Humanoid table in the block; with
+    one, its rows are humanoid.csv's, a selection of its columns, and the README stays under
+    200 lines."""
     update = _update_readme()
-    shipped = update.REPORT
     report_dir = tmp_path / "shipped-report"
     report_dir.mkdir()
-    for f in shipped.glob("*.*"):
+    for f in update.REPORT.glob("*.*"):
         if f.name not in ("humanoid.md", "humanoid.csv"):
             (report_dir / f.name).write_bytes(f.read_bytes())
-    if (shipped / "figures").is_dir():  # the GIFs the block links
-        (report_dir / "figures").symlink_to(shipped / "figures")
     monkeypatch.setattr(update, "REPORT", report_dir)
-    monkeypatch.setattr(update, "FIGURE1", tmp_path / "no-figure1.md")
-    monkeypatch.setattr(update, "HUMANOID_TUNING", tmp_path / "no-tuning-runs")
-    monkeypatch.setattr(update, "HUMANOID_SEEDS", tmp_path / "no-seeds")
-    without = update.block()
-    assert update.humanoid() == [] and "humanoid.md" not in without
-    readme = update.README.read_text(encoding="utf-8")
-    plain = update.render_readme(readme)
+    assert "**Humanoid-v5**" not in update.block()
     report.build(two_seeds)
-    (report_dir / "humanoid.md").write_bytes((two_seeds / "report" / "humanoid.md").read_bytes())
-    figure = report_dir / "figures" / "humanoid-time-to-score.png"  # the shipped report's, if any
-    assert update.humanoid() == [
-        "", f"{update.HUMANOID_LEAD} Humanoid (humanoid): 1 of 2 seeds reached 6,000, so no "
-        "median yet (it needs every seed); the paper took 198 core-hours on 18 cores (about 11 "
-        "hours) and 240 on 1,440 (10 minutes). From [results/report/humanoid.md](results/report/humanoid.md)."
-        + (" ![Humanoid time to a score](results/report/figures/humanoid-time-to-score.png)"
-           if figure.is_file() else "")]
-    with_humanoid = update.block()
-    assert len(with_humanoid.splitlines()) == len(without.splitlines()) + 2
-    assert update.render_readme(readme).count("\n") == plain.count("\n") + 2 < 200
-
-
-def test_before_any_humanoid_seed_the_readme_has_the_best_tuning_run(tmp_path, monkeypatch):
-    """No Humanoid run in the report: the paragraph is the shipped tuning runs' best finished
-    run, its 10-episode score from its evaluation.json, and the README stays under 200 lines."""
-    import json
-
-    update = _update_readme()
-    monkeypatch.setattr(update, "REPORT", tmp_path / "no-report")
-    blank, line = update.humanoid()
-    label = line.split("(seed 100), ")[1].split(" ")[0]
-    run = update.HUMANOID_TUNING / label / "humanoid" / "seed-100"
-    score = json.loads((run / "evaluation.json").read_text(encoding="utf-8"))["return_mean"]
-    assert blank == ""
-    assert line.startswith(f"{update.HUMANOID_LEAD} No seed has finished yet.")
-    assert f"scores {score:,.0f} over 10 episodes" in line
-    assert "![Humanoid tuning curves](docs/humanoid-tuning.png)" in line
+    (report_dir / "humanoid.csv").write_bytes((two_seeds / "report" / "humanoid.csv").read_bytes())
+    lines = update.block().splitlines()
+    first = lines.index("**Humanoid-v5** ([results/report/humanoid.md](results/report/humanoid.md))")
+    head = [c.strip() for c in lines[first + 2].strip("|").split("|")]
+    assert head == ["job", "seed", "cores", "timesteps", "6,000: hours", "6,000: core-hours",
+                    "best training evaluation", "final evaluation (es evaluate)"]
+    with open(report_dir / "humanoid.csv", newline="", encoding="utf-8") as f:
+        expected = ["| " + " | ".join(r[c] for c in head) + " |" for r in csv.DictReader(f)]
+    assert lines[first + 4:first + 4 + len(expected)] == expected
     readme = update.README.read_text(encoding="utf-8")
     assert update.render_readme(readme).count("\n") < 200
 
 
-def test_before_any_humanoid_seed_the_tuning_paragraph_links_figure_1(tmp_path, monkeypatch):
-    """No Humanoid run in the report but docs/figure1.md written: the tuning paragraph (still
-    one line) ends with the link to it; without the page, no link."""
-    update = _update_readme()
-    monkeypatch.setattr(update, "REPORT", tmp_path / "no-report")
-    figure1 = tmp_path / "figure1.md"
-    monkeypatch.setattr(update, "FIGURE1", figure1)
-    assert "figure1.md" not in update.humanoid()[1]
-    figure1.write_text("# Figure 1\n")
-    blank, line = update.humanoid()
-    assert blank == "" and line.startswith(update.HUMANOID_LEAD)
-    assert line.endswith(" The paper's Figure 1 at this machine's scale, 1 worker against 2: "
-                         "[docs/figure1.md](docs/figure1.md).")
-
-
-def test_before_any_humanoid_seed_the_readme_says_where_the_shipped_seeds_stand(tmp_path,
-                                                                               monkeypatch):
-    """The tuning paragraph ends with each shipped seed's timesteps of its 5 M budget, the
-    numerics mode and CPU of its history, its last evaluation (θ₀'s 100 where none followed),
-    and its projection: seed 0's evaluations 100, 300, 400, 500 at 0-3 M climb 100 per M in
-    their second half, reaching 6,000 at 58 M. No shipped seed: nothing."""
+def test_the_humanoid_seeds_table_says_where_each_seed_stands(tmp_path, monkeypatch):
+    """docs/results.md's Humanoid table: each seed's state, timesteps, numerics mode and CPU,
+    last and best evaluation, and its projection: seed 0's evaluations 100, 300, 400, 500 at
+    0-3 M climb 100 per M in their second half, reaching 6,000 at 58 M; seed 1 (θ₀'s 100 only)
+    has none. No seed: one line."""
     update = _update_readme()
     seeds = tmp_path / "humanoid-beyond"
     humanoid_run(seeds, "humanoid", 0, 2, [(1_000_000, 100.0, 300.0), (2_000_000, 200.0, 400.0),
                                            (3_000_000, 300.0, 500.0)], monkeypatch)
     humanoid_run(seeds, "humanoid", 1, 2, [(500_000, 50.0, None)], monkeypatch)
-    assert update.humanoid_seeds(seeds) == (
-        " Shipped seed 0 (`python -m experiments.table1 run --table humanoid`) is at 3.0 M of 5 M "
-        "timesteps (portable on AMD EPYC), its last evaluation 500; a straight line through the "
-        "second half of its evaluations climbs 100 per million timesteps and would reach 6,000 at about 58 M "
-        "timesteps. Seed 1 is at 0.5 M of 5 M timesteps (portable on AMD EPYC), its last "
-        "evaluation 100.")
-    assert update.humanoid_seeds(tmp_path / "no-seeds") == ""
+    assert update.humanoid_seeds_block(seeds).splitlines()[2:] == [
+        "| 0 | stopped | 3.0 M | portable on AMD EPYC | 500 | 500 | 100 per M, 6,000 at 58 M |",
+        "| 1 | stopped | 0.5 M | portable on AMD EPYC | 100 | 100 | — |"]
+    assert update.humanoid_seeds_block(tmp_path / "no-seeds") == "No Humanoid seed has started."
 
 
 def test_the_projection_is_a_line_through_the_second_half():
@@ -317,101 +271,3 @@ def test_report_videos_include_the_humanoid_groups(two_seeds):
     groups = group_runs(find_runs(two_seeds, warnings))
     assert video_runs(groups, warnings) == {}
     assert warnings == [f"{two_seeds / 'humanoid' / 'seed-0'}: no checkpoints/best.npz, so no video"]
-
-
-def test_the_humanoid_paragraph_links_figure_1_and_each_humanoid_gif(two_seeds, tmp_path,
-                                                                     monkeypatch):
-    """With docs/figure1.md written and `es report --videos`' GIF of the job, the paragraph
-    (still one line) links both; a job without a GIF gets none."""
-    update = _update_readme()
-    report.build(two_seeds)
-    report_dir = two_seeds / "report"
-    (report_dir / "figures").mkdir(exist_ok=True)
-    (report_dir / "figures" / "humanoid-Humanoid-v5.gif").write_bytes(b"GIF89a")
-    figure1 = tmp_path / "figure1.md"
-    figure1.write_text("# Figure 1\n")
-    monkeypatch.setattr(update, "REPORT", report_dir)
-    monkeypatch.setattr(update, "FIGURE1", figure1)
-    blank, line = update.humanoid()
-    assert blank == "" and line.startswith(
-        f"{update.HUMANOID_LEAD} Humanoid (humanoid): 1 of 2 seeds reached 6,000")
-    assert line.endswith("[docs/figure1.md](docs/figure1.md). "
-                         "![humanoid-Humanoid-v5](results/report/figures/humanoid-Humanoid-v5.gif)")
-    (report_dir / "figures" / "humanoid-Humanoid-v5.gif").unlink()
-    assert update.humanoid()[1].endswith("[docs/figure1.md](docs/figure1.md).")
-
-
-def test_the_readme_says_what_the_humanoid_gif_shows_from_the_reports_caption(
-        two_seeds, tmp_path, monkeypatch):
-    """The report's index.md captions the GIF (`es report --videos`): the README's sentence
-    before the GIF repeats it, so a GIF of a fall says so."""
-    update = _update_readme()
-    report.build(two_seeds)
-    report_dir = two_seeds / "report"
-    (report_dir / "figures" / "humanoid-Humanoid-v5.gif").write_bytes(b"GIF89a")
-    caption = "seed 0, checkpoints/best.npz (iteration 4): steps 1-283 of an episode of 283 steps"
-    index = report_dir / "index.md"
-    index.write_text(index.read_text(encoding="utf-8") + f"\n![video: {caption}]"
-                     f'(figures/humanoid-Humanoid-v5.gif "{caption}")\n', encoding="utf-8")
-    monkeypatch.setattr(update, "REPORT", report_dir)
-    monkeypatch.setattr(update, "FIGURE1", tmp_path / "no-figure1.md")
-    assert update.humanoid()[1].endswith(
-        " The GIF (`es report --videos`' fixed choice: the lowest seed's best θ, episode seed 0) "
-        f"shows {caption}. ![humanoid-Humanoid-v5](results/report/figures/humanoid-Humanoid-v5.gif)")
-
-
-def test_with_a_humanoid_page_the_readme_says_the_goal_is_not_met_and_where_each_seed_stands(
-        two_seeds, tmp_path, monkeypatch):
-    """The report form: 1 of 2 seeds at 6,000 is short of the goal (3 seeds, each within 8
-    hours), so the paragraph says so, then each seed: seed 0 finished its 5 M timesteps (past
-    6,000, so no projection); seed 1 at 3.5 M, its evaluations 2,000 and 5,200 at 2 M and 3 M
-    climbing 3,200 per M and reaching 6,000 at 3.25 M; then the job's learning curve."""
-    update = _update_readme()
-    report.build(two_seeds)
-    monkeypatch.setattr(update, "REPORT", two_seeds / "report")
-    monkeypatch.setattr(update, "FIGURE1", tmp_path / "no-figure1.md")
-    monkeypatch.setattr(update, "HUMANOID_SEEDS", two_seeds / "humanoid")
-    blank, line = update.humanoid()
-    assert blank == "" and line.startswith(
-        f"{update.HUMANOID_LEAD} Humanoid (humanoid): 1 of 2 seeds reached 6,000")
-    assert line.endswith(
-        " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is not met yet. Shipped seed 0 "
-        "(`python -m experiments.table1 run --table humanoid`) finished at 5.0 M timesteps "
-        "(portable on AMD EPYC), its last evaluation 5,500. Seed 1 is at 3.5 M of 5 M timesteps "
-        "(portable on AMD EPYC), its last evaluation 5,200; "
-        "a straight line through the second half of its evaluations climbs 3,200 per million "
-        "timesteps and would reach 6,000 at about 3 M timesteps. "
-        "![humanoid-Humanoid-v5 learning curve](results/report/figures/humanoid-Humanoid-v5.png)")
-
-
-def test_the_humanoid_goal_is_every_one_of_three_seeds_at_6000_within_8_hours():
-    """humanoid.csv's seed rows against the goal; the median and the paper's rows don't count."""
-    update = _update_readme()
-
-    def rows(*hours):
-        return ([{"seed": str(i), "6,000: hours": h} for i, h in enumerate(hours)]
-                + [{"seed": "median over seeds", "6,000: hours": "1.00"},
-                   {"seed": "—", "6,000: hours": "—"}])
-
-    assert update.humanoid_goal_met(rows("7.50", "8.00", "3.10"))
-    assert update.humanoid_goal_met(rows("7.50", "8.00", "3.10", "6.00"))
-    assert not update.humanoid_goal_met(rows("7.50", "8.01", "3.10"))
-    assert not update.humanoid_goal_met(rows("7.50", "—", "3.10"))
-    assert not update.humanoid_goal_met(rows("7.50", "3.10"))  # only two seeds
-    assert update.humanoid_goal_met(rows("7.50", "8.00", "3.10", "—"))  # seed 3: beyond the goal
-    assert not update.humanoid_goal_met(rows("—", "1.00", "1.00", "1.00"))  # seed 0 is in it
-
-
-def test_the_readme_says_the_humanoid_goal_is_met_with_the_slowest_seed_and_the_moonshot():
-    """Seeds 0-2 at 5.15, 1.93 and 2.08 hours: met, 5.15 hours at most, 2 of 3 within 4 hours;
-    a seed 1 past 8 hours: not met yet."""
-    update = _update_readme()
-
-    def rows(*hours):
-        return [{"seed": str(i), "6,000: hours": h} for i, h in enumerate(hours)]
-
-    assert update.humanoid_goal_sentence(rows("5.15", "1.93", "2.08")) == (
-        " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is met: seeds 0-2 took "
-        "5.15 hours at most, and 2 of 3 were within the 4-hour moonshot.")
-    assert update.humanoid_goal_sentence(rows("5.15", "8.20", "2.08")) == (
-        " The goal, 3 seeds at 6,000 within 8 hours on 2 cores each, is not met yet.")

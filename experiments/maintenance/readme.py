@@ -5,18 +5,18 @@
     python -m experiments.maintenance.readme
     python -m experiments.maintenance.readme --check    # exit 1 if a block is not what this writes now
 
-README.md, between `<!-- results:start -->` and `<!-- results:end -->`: Table 1 (the paper's
-ratios beside ours), how many seeds each row has and the time per seed, the grid figure, the
-second Table 1 (es beyond the paper) where the report has one, Humanoid's time to 6,000 against
-the paper's section 4.3 where the report has a Humanoid run, Table 2's rows with their median
-human-normalised score, a few GIFs, and one generated sentence per table on where we stand
-against the paper. All of it is read from the report's CSVs and notes (`results/report/`).
+README.md, between `<!-- results:start -->` and `<!-- results:end -->`: tables and figures
+only, read from the report's CSVs (`results/report/`): Table 1 (the paper's ratios beside
+ours, each 'mean curve · median seed'), the grid figure, the second Table 1 (es beyond the
+paper) where the report has one, Humanoid's time to 6,000 with its figures, Table 2 and a few
+GIFs. The README's sentences are written by hand, outside the block.
 
 docs/results.md, between `<!-- results:NAME:start -->` and `<!-- results:NAME:end -->`: the
 detail of every run the report holds (the runs its `*_runs.csv` list, so the page moves with
 the report, never ahead of it), read from the run directories themselves: each seed's final
 evaluation and first crossing of every TRPO level, each Atari run's cost and curve in tenths,
-Figure 2's runs, and the figures. Nothing in a block is typed by hand.
+Figure 2's runs, the Humanoid seeds' standing, the runs made on more than one CPU or in more
+than one numerics mode, and the figures. Nothing in a block is typed by hand.
 
 docs/cluster.md, between `<!-- results:cluster-humanoid:start -->` and its end: the worked
 example, the measured Humanoid job in the cost model at the paper's scale and Figure 1's measured
@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from escli.reporting import curve_stem, frame_skip_sets, load_run, paper, videos
+from escli.reporting import curve_stem, frame_skip_sets, load_run, paper
 from escli.reporting.figures import HUMANOID_FIGURE
 from escli.reporting.runs import Run, find_runs
 from escli.reporting.tables import first_crossing
@@ -48,7 +48,6 @@ from experiments.paths import DOCS, REPORT, RESULTS, ROOT
 README = ROOT / "README.md"
 RESULTS_MD = DOCS / "results.md"
 CLUSTER_MD = DOCS / "cluster.md"
-HUMANOID_TUNING = mh.OUT  # experiments/humanoid.py's runs
 HUMANOID_SEEDS = RESULTS / "humanoid-beyond"  # `python -m experiments.table1 run --table humanoid`'s runs
 REACHING = "seeds reaching TRPO's final score"  # a table1_layout.csv column
 ORDER = ["HalfCheetah", "Hopper", "InvertedDoublePendulum", "InvertedPendulum", "Swimmer",
@@ -74,51 +73,30 @@ def _count(text: str) -> int:
     return int(text.replace(",", ""))
 
 
-# ---- README.md ------------------------------------------------------------------------------
+# ---- README.md: the report's tables and figures, no sentences ------------------------------
 
-T1_HEAD = ["| environment | paper 25 % | 50 % | 75 % | 100 % | ours 25 % | 50 % | 75 % | 100 % | "
-           "seeds reaching TRPO's final score | seeds done | minutes per seed |",
+T1_HEAD = ["| environment | paper 25 % | 50 % | 75 % | 100 % | ours 25 % (mean · median) | 50 % | "
+           "75 % | 100 % | seeds reaching TRPO's final score | seeds done | minutes per seed |",
            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+MEDIAN = "seeds' ratios: median (min–max)"  # a table1.csv column
 
 
-MADE_ON = "made on (numerics · CPU)"  # a *_runs.csv column: runlog.MadeOn's words
-CROSSED = "†"  # beside a Table 1 row with a seed trained in more than one mode or on more CPUs
-
-
-def crossed(made: str) -> bool:
-    """Whether a run's 'made on' ('native+portable on Intel Xeon, AMD EPYC') names more than one
-    numerics mode or more than one recorded CPU ('unrecorded' is no CPU of its own)."""
-    modes, _, cpus = made.partition(" on ")
-    return "+" in modes or len([c for c in cpus.split(", ") if c != "unrecorded"]) > 1
-
-
-def _crossed_runs(stem: str, envs: list[str]) -> list[dict[str, str]]:
-    return [r for r in _rows(f"{stem}_runs.csv")
-            if r["env"].removesuffix("-v5") in envs and crossed(r[MADE_ON])]
-
-
-def made_on_sentence(stem: str, envs: list[str]) -> str:
-    """Which seeds of a Table 1's rows crossed CPUs or numerics modes (each run's
-    history.jsonl, through the report's runs CSV), marked † beside their rows."""
-    runs = _crossed_runs(stem, envs)
-    if not runs:
-        return ("Every seed was trained start to end in one numerics mode, on one CPU where "
-                "its history records the CPU.")
-    seeds = listing(f"{r['env'].removesuffix('-v5')} seed {r['seed']} ({r[MADE_ON]})"
-                    for r in runs)
-    return (f"{CROSSED} A seed trained in more than one numerics mode or on more than one CPU: "
-            f"{seeds}; retraining it from its job.toml gives its θ on no single CPU. Every "
-            "other seed was trained in one mode, on one CPU where its history records the CPU.")
+def _cells(stem: str) -> dict[str, list[str]]:
+    """env → its four 'ours' cells, each 'mean curve · median seed' (`—`, `n.r.`: not
+    reached), from the report's per-level CSV."""
+    cells: dict[str, list[str]] = defaultdict(list)
+    for r in _rows(f"{stem}.csv"):
+        cells[_env(r["environment (job)"])].append(f"{r['our ratio']} · {r[MEDIAN].split(' ')[0]}")
+    return cells
 
 
 def _table1_rows(stem: str, envs: list[str]) -> list[str]:
-    """The README's rows of one Table 1 (`stem`: table1 or table1_beyond), one per env, a row
-    with a seed that crossed CPUs or modes marked †."""
+    """The README's rows of one Table 1 (`stem`: table1 or table1_beyond), one per env."""
     layout = {_env(r["environment (job)"]): r for r in _rows(f"{stem}_layout.csv")}
+    cells = _cells(stem)
     runs = defaultdict(list)
     for r in _rows(f"{stem}_runs.csv"):
         runs[r["env"].removesuffix("-v5")].append(r)
-    marked = {r["env"].removesuffix("-v5") for r in _crossed_runs(stem, envs)}
     lines = list(T1_HEAD)
     for env in envs:
         row, done = layout.get(env), runs.get(env, [])
@@ -128,73 +106,10 @@ def _table1_rows(stem: str, envs: list[str]) -> list[str]:
         if row is None:
             lines.append(f"| {env} | | | | | not finished yet | | | | | 0 of {SEEDS} | — |")
             continue
-        cells = [row[f"paper {p}%"] for p in PCTS]
-        ours = [row[f"ours {p}%"] for p in PCTS]
-        mark = f" {CROSSED}" if env in marked else ""
-        lines.append(f"| {env}{mark} | " + " | ".join(cells) + " | " + " | ".join(ours)
+        paper_cells = [row[f"paper {p}%"] for p in PCTS]
+        lines.append(f"| {env} | " + " | ".join(paper_cells) + " | " + " | ".join(cells[env])
                      + f" | {row[REACHING]} | {len(finished)} of {SEEDS} | {minutes} |")
     return lines
-
-
-def _ratio(cell: str) -> float:
-    """A Table 1 'ours' cell's mean ratio ('0.58 (0.19–1.31)' → 0.58; '—' → +∞)."""
-    head = cell.split(" ")[0]
-    return float("inf") if head == "—" else float(head)
-
-
-def _standing(rows: list[dict[str, str]]) -> tuple[int, int, list[str]]:
-    """(levels where our mean ratio is at most the paper's, levels, 'Env at 25 and 75 %' for
-    each environment with a level where it is above the paper's or not reached)."""
-    better, worse = 0, []
-    for row in rows:
-        pcts = [str(p) for p in PCTS if _ratio(row[f"ours {p}%"]) > float(row[f"paper {p}%"])]
-        better += len(PCTS) - len(pcts)
-        if pcts:
-            worse.append(f"{_env(row['environment (job)'])} at {listing(pcts)} %")
-    return better, len(rows) * len(PCTS), worse
-
-
-def _standing_sentence(rows: list[dict[str, str]], who: str) -> str:
-    better, levels, worse = _standing(rows)
-    text = (f"Where we stand: {who} needs at most the paper's ratio at {better} of "
-            f"{plural(levels, 'level')}")
-    if worse:
-        text += (f"; it needs more, or does not reach the level within the budget, for "
-                 f"{listing(worse)}")
-    return text + "."
-
-
-def _goal_sentence(rows: list[dict[str, str]]) -> str:
-    """Whether the departed rows meet the goal set for them: every seed at TRPO's final score
-    and the mean there no later than TRPO."""
-    met = []
-    for row in rows:
-        reached, seeds = (int(x) for x in row[REACHING].split(" of "))
-        if reached == seeds and _ratio(row["ours 100%"]) <= 1.0:
-            met.append(_env(row["environment (job)"]))
-    return ("The goal set for these jobs, every seed at TRPO's final score and the mean there "
-            "no later than TRPO (a 100 % ratio of at most 1.00), is met by "
-            + (listing(met) if met else "no row yet") + ".")
-
-
-def block() -> str:
-    """The README's results block."""
-    faithful = _rows("table1_layout.csv")
-    lines = [
-        "**Table 1.** Ratio of ES timesteps to TRPO timesteps at 25/50/75/100 % of TRPO's final "
-        "score (lower is better; `—`: not reached within the budget, 1.25 × the paper's ES "
-        "timesteps), ours beside the paper's. In brackets, the range of the seeds' own ratios "
-        "(`n.r.`: a seed that never reached the level). A row with fewer seeds done is the mean "
-        "of those finished so far. From [results/report/table1.md](results/report/table1.md).",
-        "",
-        *_table1_rows("table1", ORDER),
-        "",
-    ]
-    if faithful:
-        lines += [_standing_sentence(faithful, "our mean curve") + " "
-                  + made_on_sentence("table1", ORDER), ""]
-    lines.append("![Table 1 learning curves](results/report/figures/table1-grid.png)")
-    return "\n".join([*lines, *beyond(), *humanoid(), *atari()])
 
 
 def _departed() -> list[dict[str, str]]:
@@ -202,105 +117,65 @@ def _departed() -> list[dict[str, str]]:
             if r["differs from the paper"] != "nothing (Table 1's row)"]
 
 
-def beyond() -> list[str]:
-    """The second Table 1 (es beyond the paper): its departed rows, where the report has any."""
-    departed = _departed()
-    if not departed:
+def _figure(stem: str, alt: str) -> list[str]:
+    return ([f"![{alt}](results/report/figures/{stem})"]
+            if (REPORT / "figures" / stem).is_file() else [])
+
+
+HUMANOID = ["seed", "timesteps", "6,000: hours", "6,000: core-hours", "best training evaluation",
+            "final evaluation (es evaluate)"]  # humanoid.csv columns shown
+
+
+def _humanoid() -> list[str]:
+    """Humanoid's time to 6,000 (the report's humanoid.csv, a selection of its columns), with
+    the time-to-score figure and the learning curves."""
+    rows = [r for r in _rows("humanoid.csv") if r["job"]]
+    if not rows:
         return []
-    envs = [env for env in ORDER if env in {_env(r["environment (job)"]) for r in departed}]
-    how = listing(f"`{d}`" for d in dict.fromkeys(r["differs from the paper"] for r in departed))
-    return [
-        "", f"**Table 1, es beyond the paper.** The rows trained with a departure from the "
-        f"paper's method that [docs/ablations.md](docs/ablations.md) measured ({how}; the jobs: "
-        "[jobs/beyond/](jobs/beyond/)). Scores are the environment's own reward. The other rows "
-        "are Table 1's. From [results/report/table1_beyond.md](results/report/table1_beyond.md).",
-        "",
-        *_table1_rows("table1_beyond", envs), "",
-        _standing_sentence(departed, "the shifted mean curve") + " " + _goal_sentence(departed)
-        + " " + made_on_sentence("table1_beyond", envs),
-    ]
+    head = ["job", HUMANOID[0], "cores", *HUMANOID[1:]]
+    stems = dict.fromkeys(curve_stem(r["job"], paper.HUMANOID_ID) for r in rows
+                          if not r["job"].startswith("the paper"))
+    return ["", "**Humanoid-v5** ([results/report/humanoid.md](results/report/humanoid.md))", "",
+            *_table(head, [[r[c] for c in head] for r in rows]), "",
+            *_figure(f"{HUMANOID_FIGURE}.png", "Humanoid time to a score"),
+            *[line for s in stems for line in _figure(f"{s}.png", f"{s} learning curve")]]
 
 
-HUMANOID_SUMMARY = "Humanoid ("  # humanoid.md's note lines, one sentence per Humanoid job
-HUMANOID_LEAD = "**Humanoid-v5, the paper's headline (section 4.3).**"  # the paragraph's bold start
+T2 = ["game", "job", "seeds", "our score", "θ₀'s score", "eval episodes", "our training frames",
+      "of the paper's frames", "ours, human-normalised", "ES (paper), human-normalised",
+      "ES FF 1 hour (paper)", "A3C FF 1 day", "DQN"]
 
 
-FIGURE1 = figure1.PAGE  # experiments/figure1.py's page, once written
+def _gifs() -> dict[str, str]:
+    """A few GIFs, job → its stem: the best θ of each es-beyond group, of Humanoid and of
+    Table 2's longest run, where `es report --videos` made one."""
+    runs = _rows("table1_beyond_runs.csv")
+    runs += sorted(_rows("table2_runs.csv"), key=lambda r: -_count(r["timesteps"]))[:1]
+    stems = {r["job"]: curve_stem(r["job"], r["env"]) for r in runs}
+    stems |= {r["job"]: curve_stem(r["job"], paper.HUMANOID_ID) for r in _rows("humanoid.csv")
+              if r["job"] and not r["job"].startswith("the paper")}
+    return {job: s for job, s in stems.items() if (REPORT / "figures" / f"{s}.gif").is_file()}
 
 
-def humanoid() -> list[str]:
-    """Humanoid's time to 6,000 against the paper's: humanoid.md's generated sentence of each
-    Humanoid job (seeds that reached it, the median's core-hours), where the report has one,
-    with its time-to-score figure; whether the goal is met, where each shipped seed stands
-    with its projection, and the learning curve; then the link to the measured Figure 1
-    (docs/figure1.md) and each Humanoid job's GIF (`es report --videos`), where they exist.
-    One paragraph, one line."""
-    path = REPORT / "humanoid.md"
-    sentences = [line for line in path.read_text(encoding="utf-8").splitlines()
-                 if line.startswith(HUMANOID_SUMMARY)] if path.is_file() else []
-    figure1 = (" The paper's Figure 1 at this machine's scale, 1 worker against 2: "
-               "[docs/figure1.md](docs/figure1.md).") if FIGURE1.is_file() else ""
-    if not sentences:
-        tuning = humanoid_tuning(HUMANOID_TUNING)
-        return [*tuning[:-1], tuning[-1] + figure1] if tuning else []
-    line = (f"{HUMANOID_LEAD} " + " ".join(sentences)
-            + " From [results/report/humanoid.md](results/report/humanoid.md).")
-    if (REPORT / "figures" / f"{HUMANOID_FIGURE}.png").is_file():
-        line += f" ![Humanoid time to a score](results/report/figures/{HUMANOID_FIGURE}.png)"
-    stems = list(dict.fromkeys(curve_stem(r["job"], paper.HUMANOID_ID) for r in _rows("humanoid.csv")
-                               if r["job"] and not r["job"].startswith("the paper")))
-    if standing := humanoid_seeds(HUMANOID_SEEDS):  # each seed's progress and projection
-        line += humanoid_goal_sentence(_rows("humanoid.csv")) + standing + "".join(
-            f" ![{s} learning curve](results/report/figures/{s}.png)" for s in stems
-            if (REPORT / "figures" / f"{s}.png").is_file())
-    line += figure1
-    gifs = [s for s in stems if (REPORT / "figures" / f"{s}.gif").is_file()]
-    return ["", line + "".join(_gif_said(s) + f" ![{s}](results/report/figures/{s}.gif)"
-                               for s in gifs)]
-
-
-def _gif_said(stem: str) -> str:
-    """What the group's GIF shows, from the report's caption of it (index.md), so a reader
-    knows which θ and episode it is and how long the episode lasted; "" where none."""
-    index = REPORT / "index.md"
-    found = re.search(rf"!\[video: ([^\]]*)\]\(figures/{re.escape(stem)}\.gif",
-                      index.read_text(encoding="utf-8")) if index.is_file() else None
-    return (" The GIF (`es report --videos`' fixed choice: the lowest seed's best θ, episode "
-            f"seed {videos.EPISODE_SEED}) shows {found.group(1)}.") if found else ""
-
-
-GOAL_SEEDS, GOAL_HOURS, MOONSHOT_HOURS = 3, 8, 4  # issue 40: seeds 0-2 at 6,000, each within 8 hours
-
-
-def _goal_hours(rows: list[dict[str, str]]) -> list[float | None]:
-    """The training hours to 6,000 of humanoid.csv's first GOAL_SEEDS seeds (0-2, fixed before
-    any run; later seeds add to the report, not to the goal), None where one did not reach it;
-    [] while fewer than GOAL_SEEDS seeds are in the report."""
-    seeds = sorted((r for r in rows if r["seed"].isdigit()), key=lambda r: int(r["seed"]))
-    if len(seeds) < GOAL_SEEDS:
-        return []
-    hours = f"{paper.HUMANOID_SOLVED:,.0f}: hours"  # the report's column (text.HUMANOID_COLUMNS)
-    return [None if r[hours] in ("", "—") else float(r[hours]) for r in seeds[:GOAL_SEEDS]]
-
-
-def humanoid_goal_met(rows: list[dict[str, str]]) -> bool:
-    """Whether humanoid.csv's `rows` meet the goal: seeds 0-2 each first evaluated at or above
-    6,000 within GOAL_HOURS hours of training."""
-    hours = _goal_hours(rows)
-    return bool(hours) and all(h is not None and h <= GOAL_HOURS for h in hours)
-
-
-def humanoid_goal_sentence(rows: list[dict[str, str]]) -> str:
-    """The README's sentence on the goal: met, with the slowest of seeds 0-2 and how many made
-    the 4-hour moonshot, or not met yet."""
-    goal = (f" The goal, {GOAL_SEEDS} seeds at {paper.HUMANOID_SOLVED:,.0f} within {GOAL_HOURS} "
-            "hours on 2 cores each,")
-    if not humanoid_goal_met(rows):
-        return goal + " is not met yet."
-    hours = _goal_hours(rows)
-    moon = sum(h <= MOONSHOT_HOURS for h in hours)
-    return (goal + f" is met: seeds 0-{GOAL_SEEDS - 1} took {max(hours):.2f} hours at most, and "
-            f"{moon} of {GOAL_SEEDS} were within the {MOONSHOT_HOURS}-hour moonshot.")
+def block() -> str:
+    """The README's results block: Table 1 and its grid, the second Table 1 where the report
+    has one, Humanoid's time to a score, Table 2 and a few GIFs. Tables and figures only: the
+    README's sentences are written by hand, outside the block."""
+    lines = ["**Table 1** ([results/report/table1.md](results/report/table1.md))", "",
+             *_table1_rows("table1", ORDER), "",
+             *_figure("table1-grid.png", "Table 1 learning curves")]
+    if departed := _departed():
+        envs = [env for env in ORDER if env in {_env(r["environment (job)"]) for r in departed}]
+        lines += ["", "**Table 1, es beyond the paper** "
+                  "([results/report/table1_beyond.md](results/report/table1_beyond.md))", "",
+                  *_table1_rows("table1_beyond", envs)]
+    lines += _humanoid()
+    if rows := _rows("table2.csv"):
+        lines += ["", "**Table 2, Atari** ([results/report/table2.md](results/report/table2.md))",
+                  "", *_table(T2, [[r[c] for c in T2] for r in rows])]
+    if gifs := _gifs():
+        lines += ["", " ".join(f"![{s}](results/report/figures/{s}.gif)" for s in gifs.values())]
+    return "\n".join(lines)
 
 
 def cluster_block() -> str:
@@ -309,94 +184,46 @@ def cluster_block() -> str:
     return "\n".join(figure1.cluster_example(figure1.measured()))
 
 
-def humanoid_tuning(out: Path) -> list[str]:
-    """Before any Humanoid seed is in the report: one line from experiments/humanoid.py's tuning
-    runs below `out`, the finished run whose final θ scores highest over 10 episodes, with its
-    timesteps, training hours, CPU and projection; none if no run has finished."""
-    scored = [(m["evaluate"], label, variant, budget, m) for label, variant, budget in mh.runs()
-              if (m := mh.measures(mh.run_dir(label, out), budget))["status"] == "finished"
-              and m["evaluate"] is not None]
-    if not scored:
-        return []
-    score, label, variant, budget, m = max(scored, key=lambda x: x[0])
-    job = " (`jobs/beyond/humanoid.toml`'s settings)" if variant == mh.CHOSEN else ""
-    return ["", f"{HUMANOID_LEAD} No seed has finished yet. The best tuning run "
-            f"so far (seed {mh.SEED}), {label}{job}, scores {score:,.0f} over 10 episodes after "
-            f"{budget / 1e6:g} M timesteps, {m['wall_min'] / 60:.1f} hours on 2 cores "
-            f"({made_on(mh.run_dir(label, out))}), against the paper's 6,000"
-            f"{mh.projected(m['curve'])}: "
-            "[docs/ablations.md](docs/ablations.md#humanoid-v5-choosing-the-job), "
-            "![Humanoid tuning curves](docs/humanoid-tuning.png)" + humanoid_seeds(HUMANOID_SEEDS)]
+# ---- docs/results.md: provenance and Humanoid's standing, as tables -----------------------
+
+MADE_ON = "made on (numerics · CPU)"  # a *_runs.csv column: runlog.MadeOn's words
 
 
-def humanoid_seeds(root: Path) -> str:
-    """Where the shipped seeds below `root` stand (`es status`'s timesteps, the numerics mode
-    and CPU they were trained on, the last evaluation, and each one's projection), as
-    sentences that follow the tuning run's or the report's; "" where none has started."""
-    out = []
-    for i, s in enumerate(statuses(root) if root.is_dir() else []):
-        who = (f"Shipped seed {s.seed} (`python -m experiments.table1 run --table humanoid`)"
-               if i == 0 else f"Seed {s.seed}")
-        last = f"{s.last_eval:,.0f}" if s.last_eval is not None else "still to come"
-        reached = s.best_eval is not None and s.best_eval >= paper.HUMANOID_SOLVED  # no projection
-        where = (f"finished at {s.timesteps / 1e6:.1f} M timesteps"
-                 if s.state == "finished" else
-                 f"is at {s.timesteps / 1e6:.1f} M of {s.budget_timesteps / 1e6:g} M timesteps")
-        out.append(f" {who} {where} ({made_on(Path(s.run_dir))}), its last evaluation {last}"
-                   f"{'' if reached else mh.projected(mh.evaluations(Path(s.run_dir)))}.")
-    return "".join(out)
+def crossed(made: str) -> bool:
+    """Whether a run's 'made on' ('native+portable on Intel Xeon, AMD EPYC') names more than one
+    numerics mode or more than one recorded CPU ('unrecorded' is no CPU of its own)."""
+    modes, _, cpus = made.partition(" on ")
+    return "+" in modes or len([c for c in cpus.split(", ") if c != "unrecorded"]) > 1
 
 
-T2 = ["game", "job", "seeds", "our score", "θ₀'s score", "eval episodes", "our training frames",
-      "of the paper's frames", "ours, human-normalised", "ES (paper), human-normalised",
-      "ES FF 1 hour (paper)", "A3C FF 1 day", "DQN"]
+def provenance_block() -> str:
+    """Every run of the report's tables that was trained in more than one numerics mode or on
+    more than one CPU (so no single CPU retrains its θ from its job.toml), as a table."""
+    runs = [r for stem in ("table1", "table1_beyond", "table2") for r in _rows(f"{stem}_runs.csv")
+            if crossed(r[MADE_ON])]
+    if not runs:
+        return "Every run of the tables was trained in one numerics mode, on one CPU."
+    return "\n".join(_table(["job", "seed", MADE_ON], [[r["job"], r["seed"], r[MADE_ON]]
+                                                      for r in runs]))
 
 
-def _above_paper(rows: list[dict[str, str]]) -> str:
-    """The generated sentence naming the games where our score is above the paper's ES."""
-    games = list(dict.fromkeys(r["game"] for r in rows
-                               if r["ES FF 1 hour (paper)"] not in ("", "—")
-                               and float(r["our score"].split(" ")[0])
-                               > float(r["ES FF 1 hour (paper)"])))
-    return ("Our score is above the paper's ES on " + listing(games) if games
-            else "Our score is below the paper's ES on every game") + "."
-
-
-def _gifs() -> dict[str, str]:
-    """A few GIFs, job → its stem: the best θ of each es-beyond group and of Table 2's longest
-    run, where `es report --videos` made one."""
-    runs = _rows("table1_beyond_runs.csv")
-    runs += sorted(_rows("table2_runs.csv"), key=lambda r: -_count(r["timesteps"]))[:1]
-    stems = {r["job"]: curve_stem(r["job"], r["env"]) for r in runs}
-    return {job: s for job, s in stems.items() if (REPORT / "figures" / f"{s}.gif").is_file()}
-
-
-def atari() -> list[str]:
-    """Table 2's rows (a selection of its columns), its notes, and the GIFs."""
-    lines = []
-    rows = _rows("table2.csv")
-    if rows:
-        lines += ["", "**Table 2, Atari.** Our score (`es evaluate`, 10 episodes, up to 30 no-ops) "
-                  "beside the paper's. From [results/report/table2.md](results/report/table2.md).",
-                  "", "| " + " | ".join(T2) + " |", "|" + "---|" * len(T2),
-                  *["| " + " | ".join(r[c] for c in T2) + " |" for r in rows]]
-        lines += ["", *_table2_notes(), _above_paper(rows)]  # one paragraph
-    gifs = _gifs()
-    if gifs:
-        lines += ["", f"The best θ of {listing(f'`{job}`' for job in gifs)} "
-                  "(`es report --videos`):",
-                  " ".join(f"![{s}](results/report/figures/{s}.gif)" for s in gifs.values())]
-    return lines
-
-
-T2_NOTES = ("Median human-normalised score", "What separates ours")  # table2.md's notes
-
-
-def _table2_notes() -> list[str]:
-    """table2.md's notes on the median and on what separates ours from the paper's."""
-    path = REPORT / "table2.md"
-    text = path.read_text(encoding="utf-8") if path.is_file() else ""
-    return [line for line in text.splitlines() if line.startswith(T2_NOTES)]
+def humanoid_seeds_block(root: Path = HUMANOID_SEEDS) -> str:
+    """Each Humanoid seed below `root`: its state, timesteps, where it was made, its last and
+    best training evaluation, and for a seed short of 6,000 a straight line through the second
+    half of its evaluations (its climb per million timesteps and where it would reach 6,000)."""
+    rows = []
+    for s in statuses(root) if root.is_dir() else []:
+        proj = (None if s.best_eval is not None and s.best_eval >= paper.HUMANOID_SOLVED
+                else mh.projection(mh.evaluations(Path(s.run_dir))))
+        rows.append([str(s.seed), s.state, f"{s.timesteps / 1e6:.1f} M",
+                     str(made_on(Path(s.run_dir))),
+                     "—" if s.last_eval is None else f"{s.last_eval:,.0f}",
+                     "—" if s.best_eval is None else f"{s.best_eval:,.0f}",
+                     "—" if proj is None else f"{proj[0]:,.0f} per M, 6,000 at {proj[1] / 1e6:,.0f} M"])
+    if not rows:
+        return "No Humanoid seed has started."
+    return "\n".join(_table(["seed", "state", "timesteps", "made on", "last evaluation",
+                             "best evaluation", "a line through the second half"], rows))
 
 
 # ---- docs/results.md: every run of the report, read from its run directory ------------------
@@ -611,6 +438,8 @@ def curves_block() -> str:
 
 
 RESULTS_BLOCKS: dict[str, Callable[[], str]] = {
+    "provenance": provenance_block,
+    "humanoid-seeds": humanoid_seeds_block,
     "levels": levels_block,
     "table1-seeds": lambda: seeds_block("table1"),
     "beyond-seeds": lambda: seeds_block("table1_beyond"),
