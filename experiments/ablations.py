@@ -33,6 +33,7 @@ from escli.reporting import paper
 from experiments.hopper import section as hopper_section
 from experiments.humanoid import plot as humanoid_plot
 from experiments.humanoid import section as humanoid_section
+from experiments.humanoid_judging import section as judging_section
 from experiments.pages import advance, evaluate_final, finished, main, rows, train_command, write_page
 from experiments.paths import ABLATIONS
 from experiments.walker2d import WALKER2D
@@ -255,7 +256,7 @@ def write() -> Path:
     humanoid_plot()
     return write_page("ablations", [*lines, "", CONCLUSIONS],
                       shift_section() + population_section() + humanoid_section()
-                      + hopper_section() + hopper_section(WALKER2D))
+                      + judging_section() + hopper_section() + hopper_section(WALKER2D))
 
 
 def shift_measures(path: Path, env_id: str) -> dict:
