@@ -34,10 +34,11 @@ from escli.spec import load_spec
 from experiments.pages import KEEP, advance, fork, main, rows, shown, train_command
 from experiments.paths import DOCS, FIGURE1, JOBS, RESULTS
 
-# LEVEL: a seed's two runs must both be made on one CPU model, and sessions land on Intel or AMD
-# by chance, so the six runs must fit one session. Shipped seed 0 (2 workers, direct stepping,
-# AMD EPYC) first evaluated at or above 600 at 3.4 M timesteps and 1,000 at 23.4 M: 1,000 would
-# cost about 2.7 h a seed with 1 worker and 2, 600 about 25 minutes. Chosen before seeds 1-2 ran.
+# LEVEL: a seed's two runs must both be made on one CPU model, so the six runs go one after
+# another on one machine, and a low level keeps that stretch short. Shipped seed 0 (2 workers,
+# direct stepping, AMD EPYC) first evaluated at or above 600 at 3.4 M timesteps and 1,000 at
+# 23.4 M: 1,000 would cost about 2.7 h a seed with 1 worker and 2, 600 about 25 minutes.
+# Chosen before seeds 1-2 ran.
 JOB, SEEDS, WORKERS, LEVEL = "beyond/humanoid", (0, 1, 2), (2, 1), 600
 BASE = load_spec(JOBS / f"{JOB}.toml")
 OUT = FIGURE1
@@ -73,7 +74,7 @@ def check_dir(workers: int, seed: int, out: Path = OUT) -> Path:
 def run_check(seed: int, out: Path = OUT, updates: int = CHECK) -> None:
     """A seed's two runs, each copied where it stopped (`check_dir`) and continued `updates`
     more updates in a fresh process, in the opposite order: 1 worker first. The level runs
-    always go 2 workers first, so a drift in this shared machine's speed over a session turns
+    always go 2 workers first, so a drift in this shared machine's speed over the hours turns
     into their speed-up; the check's order turns it the other way, and the two estimates
     bracket it."""
     for w in reversed(WORKERS):
@@ -113,7 +114,7 @@ def same_theta(a: Path, b: Path) -> bool:
 
 
 def one_cpu(made: runlog.MadeOn) -> str | None:
-    """The CPU model every session of a run was computed on; None if more than one, or
+    """The CPU model every train and resume of a run computed on; None if more than one, or
     one not recorded (a time made on two CPU models measures neither)."""
     cpus = made.cpus
     return cpus[0] if len(cpus) == 1 and cpus[0] != "unrecorded" else None
@@ -188,14 +189,15 @@ SHIPPED = RESULTS / "humanoid-beyond" / "seed-0"  # the job's shipped seed 0
 
 def why_level(level: float, shipped: Path = SHIPPED) -> list[str]:
     """Why the level is far below the paper's 6,000: a seed's two runs must be made on one CPU
-    model, so in one session (sessions land on Intel or AMD by chance); the shipped seed 0's
-    timesteps to the level and to 1,000 say what a higher level would cost."""
+    model, so on one machine, one run after another; the shipped seed 0's timesteps to the
+    level and to 1,000 say what a higher level would cost."""
     at = {lv: crossing(shipped, lv) for lv in (level, 1_000)}
     if not all(at.values()):
         return []
-    return [f"Why {level:,.0f}: a seed's two runs must be made on one CPU model, so within one "
-            "session, and the sessions here land on an Intel or an AMD machine by chance. The "
-            f"shipped seed 0 (`{shown(shipped)}`) first evaluated at or above {level:,.0f} at "
+    return [f"Why {level:,.0f}: a seed's two runs must be made on one CPU model, so all six "
+            "runs are trained on one machine, one after another, and the level sets how long "
+            f"that takes. The shipped seed 0 (`{shown(shipped)}`) first evaluated at or above "
+            f"{level:,.0f} at "
             f"{at[level]['timesteps'] / 1e6:.1f} M timesteps and at or above 1,000 at "
             f"{at[1_000]['timesteps'] / 1e6:.1f} M, "
             f"{at[1_000]['timesteps'] / at[level]['timesteps']:.1f} times as many."]
@@ -246,7 +248,7 @@ def section(table: list[dict], level: float = LEVEL, seeds=SEEDS, out: Path = OU
                   f"{CHECK} more updates in fresh processes, 1 worker first, the opposite of "
                   "the level runs' order (`python -m experiments.figure1 run` does it after each "
                   "seed's two runs). This machine is a shared virtual machine whose speed "
-                  "drifts over a session; a drift between a seed's 2-worker run and its later "
+                  "drifts over hours; a drift between a seed's 2-worker run and its later "
                   "1-worker run enters the speed-up, and the check's order moves it the other "
                   "way. Two workers cannot do the same work more than twice as fast as one on two "
                   "cores, so a speed-up above 2 measures such a drift."]

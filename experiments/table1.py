@@ -6,8 +6,8 @@
 
 Seeds 0-5 were fixed before any run; the order is the cheap environments first (all six
 seeds), then Hopper and Walker2d seeds 0-2, then their seeds 3-5 as time allows. Each run is
-`es train jobs/<job>.toml --seed N`, continued with `es resume` (exact) when a session ended
-it, and evaluated with `es evaluate --checkpoint RUN_DIR --episodes 10` (evaluation.json)
+`es train jobs/<job>.toml --seed N`, continued with `es resume` (exact) whenever it was
+interrupted, and evaluated with `es evaluate --checkpoint RUN_DIR --episodes 10` (evaluation.json)
 once its budget is spent (again if it trained on since). Safe to interrupt and run again.
 `verify` leaves out the tuning runs below results/ (experiments.paths.TUNING).
 `advance` does one run; experiments/table2.py uses it for the Pong run.

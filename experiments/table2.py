@@ -31,7 +31,7 @@ docs/pong-tuning.md chose on a tuning seed, for `--timesteps` agent steps (defau
 changes the budget: a larger one trains on, one at or below what is done ends the run there;
 either way the final θ is evaluated again.
 
-Every run is continued with `es resume` (exact) whenever a session ended it, and once its
+Every run is continued with `es resume` (exact) whenever it was interrupted, and once its
 budget is spent `es evaluate --checkpoint RUN_DIR --episodes 10` scores it with the paper's
 protocol (up to 30 no-ops). `python -m experiments.table1 status` and `verify` cover these runs.
 """

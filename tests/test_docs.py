@@ -5,6 +5,7 @@ those of docs/results.md, are what experiments/maintenance/readme.py writes from
 the run directories now; every relative link resolves; `escli.words` makes the plurals."""
 
 import csv
+import json
 import re
 import subprocess
 import sys
@@ -326,3 +327,53 @@ def test_a_report_of_one_run_says_one_run(tmp_path):
     reporting.build(tmp_path / "runs")
     index = (tmp_path / "runs" / "report" / "index.md").read_text(encoding="utf-8")
     assert " from 1 run below " in index and "1 runs" not in index
+
+
+RESULTS = REPO / "results"
+
+
+def _listed_in_results_readme() -> set[str]:
+    """The top-level names of results/ that results/README.md's table lists in its second
+    column (`name/`, `name/seed-<N>/`, `provenance.json`; patterns like `<job>/...` and paths
+    outside results/ left out)."""
+    names = set()
+    for line in (RESULTS / "README.md").read_text(encoding="utf-8").splitlines():
+        cells = line.split("|")
+        if len(cells) < 4:
+            continue
+        for path in re.findall(r"`([^`]+)`", cells[2]):
+            top = path.split("/")[0]
+            if top and not top.startswith(("<", ".")):
+                names.add(top)
+    return names
+
+
+def test_results_readme_lists_every_folder_of_results_and_no_other():
+    """Both ways: every folder (and file) in results/ but the README itself is in the README's
+    table, and everything the table lists exists."""
+    present = {p.name for p in RESULTS.iterdir() if p.name != "README.md"}
+    listed = _listed_in_results_readme()
+    assert sorted(present - listed) == [], "in results/ but not in results/README.md"
+    assert sorted(listed - present) == [], "in results/README.md but not in results/"
+
+
+HOPS = 2_000  # a Hopper seed that hops ends far above it (3,263-3,648 over 10 episodes); one
+#               that stands collects the alive bonus and ends near 1,000 (1,152-1,241)
+
+
+def _seeds(words: str) -> set[int]:
+    return {int(n) for n in re.findall(r"\d+", words)}
+
+
+def test_the_hopper_seeds_that_docs_results_says_hop_are_the_ones_that_do():
+    """docs/results.md's "Seeds ... hop; seeds ... do not" against each results/hopper seed's
+    evaluation.json: a seed hops if its 10-episode mean is above HOPS."""
+    text = " ".join((REPO / "docs" / "results.md").read_text(encoding="utf-8").split())
+    said = re.search(r"\*\*Hopper\.\*\* Seeds ([\d, and]+?) hop; seeds ([\d, and]+?) do not",
+                     text)
+    assert said, "docs/results.md no longer says which Hopper seeds hop"
+    mean = {int(run.name.split("-")[1]):
+            json.loads((run / "evaluation.json").read_text(encoding="utf-8"))["return_mean"]
+            for run in sorted((RESULTS / "hopper").glob("seed-*"))}
+    assert _seeds(said[1]) == {s for s, m in mean.items() if m > HOPS}
+    assert _seeds(said[2]) == {s for s, m in mean.items() if m <= HOPS}

@@ -36,9 +36,9 @@ def test_every_variant_is_a_valid_spec(mh):
 def test_write_prints_the_section_and_ablations_appends_each(module, monkeypatch):
     """Each queue's `write` (`python -m experiments.<module> write`) prints its section and
     leaves docs/ablations.md as it is; the page that experiments.ablations writes holds the
-    hand-written reading after its tables, and ends with the Humanoid section, then the Hopper
-    one, then Walker2d's."""
-    from experiments import ablations, hopper, humanoid, walker2d
+    hand-written reading after its tables, and ends with the Humanoid section, the Humanoid
+    judging section, then the Hopper one, then Walker2d's."""
+    from experiments import ablations, hopper, humanoid, humanoid_judging, walker2d
 
     page = (ROOT / "docs" / "ablations.md").read_bytes()
     out = subprocess.run([sys.executable, "-m", f"experiments.{module}", "write"], cwd=ROOT,
@@ -52,7 +52,8 @@ def test_write_prints_the_section_and_ablations_appends_each(module, monkeypatch
     monkeypatch.setattr(ablations, "humanoid_plot", lambda: plots.append(1))
     ablations.write()
     assert plots == [1]  # the page comes with its Humanoid figure
-    tail = [*humanoid.section(), *hopper.section(), *hopper.section(walker2d.WALKER2D)]
+    tail = [*humanoid.section(), *humanoid_judging.section(), *hopper.section(),
+            *hopper.section(walker2d.WALKER2D)]
     assert pages[0][0] == "ablations" and pages[0][2][-len(tail):] == tail
     assert pages[0][1][-1] == ablations.CONCLUSIONS  # the reading, after the tables
     assert ablations.CONCLUSIONS.startswith("## Decision rule")

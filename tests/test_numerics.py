@@ -196,8 +196,66 @@ def test_made_on_reads_each_session_of_a_history(tmp_path):
     assert runlog.history(tmp_path / "a") == [runlog.history(tmp_path / "a", starts=True)[1]]
 
     _history(tmp_path / "r", {"event": "recorded", "iteration": 0, "to_iteration": 9, "recorded": {
-        "numerics": "native", "master": {"cpu": "Intel Xeon"}, "workers": []}, "evidence": "a note"})
+        "numerics": "native", "master": {"cpu": "Intel Xeon"}, "workers": []}, "commit": "0123abc",
+        "date": "2026-12-13 11:46", "how": "inferred from the commit's date"})
     written_in = runlog.made_on(tmp_path / "r")  # covers iteration 0: no unrecorded session
     assert str(written_in) == "native on Intel Xeon"
     assert written_in.retrain_anywhere() == "its θ on Intel Xeon only"
     assert runlog.history(tmp_path / "r") == []  # resumes only
+
+
+def _segment(a: int, b: int, **extra) -> dict:
+    return {"from_iteration": a, "to_iteration": b, "cpu": "AMD EPYC", "confidence": "known",
+            "commit": "0123abc", "date": "2026-12-17 23:13",
+            "how": "inferred from the commit's date", **extra}
+
+
+def test_annotate_checks_the_provenance_schema(tmp_path):
+    """A segment is its iterations, CPU, confidence, the commit that holds its last checkpoint,
+    that commit's date and how the CPU is known; a "recorded" one must be what the run's own
+    history.jsonl records, and gets no line written for it."""
+    from experiments.maintenance import annotate
+
+    run = tmp_path / "run"
+    _history(run, {"event": "resume", "iteration": 5, "provenance": {
+        "numerics": "native", "master": HOST, "workers": []}})
+    (run / "progress.csv").write_text("iteration\n" + "".join(f"{i}\n" for i in range(10)))
+    segments = [_segment(0, 5), _segment(6, 9, how="recorded")]
+    assert annotate._checked("run", run, segments) == segments
+    line = annotate.recorded_line(segments[0])
+    assert (line["commit"], line["date"], line["how"]) == ("0123abc", "2026-12-17 23:13",
+                                                           "inferred from the commit's date")
+    written = annotate.annotated("", segments).splitlines()
+    assert [json.loads(h)["to_iteration"] for h in written] == [5]  # the history has 6-9
+
+    old = {k: v for k, v in _segment(0, 5).items() if k not in ("commit", "date", "how")}
+    for bad in ([{**old, "evidence": "..."}, segments[1]],  # the old schema
+                [_segment(0, 5, commit="HEAD"), segments[1]],
+                [_segment(0, 5, how=""), segments[1]],
+                [_segment(0, 5), _segment(6, 9, how="recorded", cpu="Intel Xeon")],
+                [_segment(0, 4), _segment(5, 9, how="recorded")],  # nothing records 5
+                [_segment(0, 5), _segment(6, 9, how="recorded", confidence="likely")]):
+        with pytest.raises(SystemExit):
+            annotate._checked("run", run, bad)
+
+
+def test_the_shipped_provenance_is_commits_dates_and_cpus(capsys):
+    """results/provenance.json passes annotate's checks, its lines are in every history.jsonl
+    already, it speaks of commits, dates and CPUs only, and (in a git checkout) each commit
+    exists with the date given."""
+    from experiments.maintenance import annotate
+
+    assert annotate.main(["--check"]) == 0
+    assert " 0 history.jsonl files would change" in capsys.readouterr().out
+    text = annotate.PROVENANCE.read_text(encoding="utf-8")
+    for word in ("session", "stop ", "note", "this VM", "evidence"):
+        assert word not in text.lower()
+    segments = [s for run in json.loads(text).values() for s in run]
+    assert all(s["how"] == "recorded" or "inferred" in s["how"] for s in segments)
+    git = annotate.RESULTS.parent / ".git"
+    if not git.exists():
+        return
+    for commit, date in sorted({(s["commit"], s["date"]) for s in segments}):
+        shown = subprocess.run(["git", "log", "-1", "--format=%cd", "--date=format:%Y-%m-%d %H:%M",
+                                commit], capture_output=True, text=True, cwd=git.parent)
+        assert (shown.returncode, shown.stdout.strip()) == (0, date), commit

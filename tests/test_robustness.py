@@ -163,7 +163,7 @@ def wait_for_newest_checkpoint(p: subprocess.Popen, run: Path, timeout=120) -> i
 
 
 def test_a_sigkilled_master_loses_at_most_the_iteration_in_flight(tmp_path):
-    """`es train` itself killed (SIGKILL: a power cut, the end of a session): with no periodic
+    """`es train` itself killed (SIGKILL: a power cut, a machine shut down): with no periodic
     checkpoint due after iteration 0 (`every = 1000`), the newest state is still written between
     them, so `es resume` recomputes only what came after it and gives the uninterrupted run's θ.
 
