@@ -85,7 +85,7 @@ def test_the_humanoid_beyond_job_is_the_measured_ars_variant():
     sets = humanoid.VARIANTS[humanoid.CHOSEN]
     measured = load_spec(REPO / "jobs" / "humanoid.toml", [f"{k}={v}" for k, v in sets.items()])
     beyond = load_spec(REPO / "jobs" / "beyond" / "humanoid.toml")
-    assert beyond.budget.eval_return == 6000 and beyond.eval.episodes == 10
+    assert beyond.budget.eval_return == 6000 and beyond.eval.episodes == 100
     assert override(beyond, {"name": "humanoid", "budget.eval_return": None,
                              "budget.timesteps": measured.budget.timesteps,
                              "eval.episodes": measured.eval.episodes,
