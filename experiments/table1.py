@@ -1,6 +1,7 @@
 """Train, continue and evaluate the Table 1 runs: every job and seed, whatever is left.
 
     python -m experiments.table1 run [--table T] [--out DIR]  # train / resume / evaluate what is missing
+    python -m experiments.table1 retrain [--match GLOB]  # each native run, again in portable numerics
     python -m experiments.table1 status [--out DIR]   # the plan's runs (escli.status), not started too
     python -m experiments.table1 verify [--out DIR] [--match GLOB] [--record]  # re-evaluate: as recorded?
 
@@ -76,6 +77,45 @@ def _evaluated(run: Path) -> bool:
 def run_all(out: Path, table: str = "faithful") -> None:
     for job, seed in TABLES[table]:
         advance(job, seed, out)
+
+
+# Every shipped MuJoCo run trained natively, retrained start to end in portable numerics,
+# cheapest first: the four quick environments, then walker2d-beyond, then Hopper and Walker2d
+RETRAIN = [*ORDER[:24], *[("beyond/walker2d", s) for s in range(6)],
+           *[(job, s) for s in range(4) for job in ("hopper", "walker2d")]]
+NATIVE = ROOT / "runs" / "native"  # where a native run waits (ignored by git, outside results/)
+
+
+def native(run: Path) -> bool:
+    """Whether any part of `run` was computed in native numerics (its history, `made_on`)."""
+    return rundir.is_run(run) and "native" in made_on(run).modes
+
+
+def retrain(out: Path, match: str = "*", aside_root: Path = NATIVE) -> None:
+    """Retrain each native run of RETRAIN (whose path under `out` matches `match`) from
+    scratch in portable numerics, from its own job.toml (the same job, seed and budget) with
+    `numerics = "portable"`: the native run is moved below `aside_root` (runs/native/, ignored
+    by git; the history keeps it), and an interrupted retrain continues exactly when this runs
+    again."""
+    for job, seed in RETRAIN:
+        run = run_dir(job, seed, out)
+        if not fnmatch(str(run.relative_to(out)), match):
+            continue
+        aside = aside_root / run.relative_to(out)
+        if native(run):
+            aside.parent.mkdir(parents=True, exist_ok=True)
+            print(f"{run.relative_to(out)}: native; moved to {aside}", flush=True)
+            run.rename(aside)
+        if not aside.is_dir():
+            continue  # never native, or retrained before this folder was emptied
+        if not rundir.job_file(run).is_file():
+            args = [ES, "train", str(rundir.job_file(aside)), "--seed", str(seed), "--out",
+                    str(out), "--set", 'numerics="portable"', "--quiet"]
+            print(" ".join(["es", *args[1:]]), flush=True)
+            run.parent.mkdir(parents=True, exist_ok=True)
+            with open(run.with_name(f"{run.name}.log"), "a", encoding="utf-8") as f:
+                subprocess.run(args, cwd=ROOT, check=True, stdout=f, stderr=subprocess.STDOUT)
+        advance(job, seed, out, timesteps=progress(aside)[1])
 
 
 def advance(job: str, seed: int, out: Path, timesteps: int | None = None) -> Path:
@@ -157,7 +197,7 @@ def verify(out: Path, match: str = "*", record: bool = False) -> None:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["run", "status", "verify"])
+    parser.add_argument("what", choices=["run", "retrain", "status", "verify"])
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--table", choices=sorted(TABLES), default="faithful",
                         help="run only: which table's runs")
@@ -165,8 +205,8 @@ if __name__ == "__main__":
                         help="verify only: rewrite the evaluation.json files not recorded in "
                              "portable numerics with this (portable) process's evaluation")
     parser.add_argument("--match", default="*",
-                        help="verify only: the runs whose path under --out matches this glob, "
-                             "e.g. 'atari-*/*'")
+                        help="verify and retrain: the runs whose path under --out matches "
+                             "this glob, e.g. 'atari-*/*'")
     a = parser.parse_args()
     if a.what == "run":
         try:
@@ -174,6 +214,8 @@ if __name__ == "__main__":
         except subprocess.CalledProcessError as e:  # e.g. SIGTERM: the run's checkpoint is kept
             sys.exit(f"{' '.join(['es', *e.cmd[1:3]])}: stopped with exit status {e.returncode} "
                      "(its log beside the run says why); run this again to continue")
+    elif a.what == "retrain":
+        retrain(a.out.resolve(), a.match)
     elif a.what == "verify":
         verify(a.out.resolve(), a.match, a.record)
     else:
