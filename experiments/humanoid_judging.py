@@ -9,7 +9,8 @@ The runs are tuning seeds (100 and up) of jobs/beyond/humanoid.toml's recipe, tr
 6,000 with an evaluation of 100 episodes every 10 iterations (each evaluation draws fresh
 reset seeds; progress.csv's `eval_full_share` is the share that reach the environment's 1,000
 steps). For each stop rule, "the first k evaluations in a row at or above 6,000"
-(`budget.eval_streak = k`), the θ it would ship is evaluated again with `es evaluate
+(`budget.eval_streak = k`), or one that also asks for 90 % of the episodes at 1,000 steps
+(the Humanoid goal's share), the θ it would ship is evaluated again with `es evaluate
 --episodes 100 --seed 1`, on reset seeds no training evaluation drew; the record goes to
 `judging.json` beside the run. A rule that ships a θ which falls on new episodes is not
 enough.
@@ -28,7 +29,7 @@ from experiments.paths import ABLATIONS
 
 RUNS = {100: ABLATIONS / "humanoid" / "linear-ars-230-e100" / "humanoid" / "seed-100"}
 LEVEL, FULL = 6_000.0, 1_000  # the paper's score; Humanoid-v5's episode limit
-STREAKS = (1, 2, 3)
+RULES = ((1, 0.0), (2, 0.0), (3, 0.0), (1, 0.9))  # (evaluations in a row, share at 1,000 steps)
 RECORD = "judging.json"
 JUDGE_SEED, JUDGE_EPISODES = 1, 100  # `es evaluate --seed 1`: reset seeds of their own
 
@@ -44,12 +45,14 @@ def evaluations(run: Path) -> list[dict[str, float]]:
     return out
 
 
-def stop_at(evals: list[dict[str, float]], streak: int, level: float = LEVEL) -> int | None:
-    """The index into `evals` where `streak` evaluations in a row first reach `level` (the
-    evaluation the run would stop after); None if they never do."""
+def stop_at(evals: list[dict[str, float]], streak: int, share: float = 0.0,
+            level: float = LEVEL) -> int | None:
+    """The index into `evals` where `streak` evaluations in a row first reach `level`, each
+    with at least `share` of its episodes at the time limit (the evaluation the run would stop
+    after); None if they never do."""
     run = 0
     for i, e in enumerate(evals):
-        run = run + 1 if e["mean"] >= level else 0
+        run = run + 1 if e["mean"] >= level and e.get("share", 1.0) >= share else 0
         if run >= streak:
             return i
     return None
@@ -70,8 +73,8 @@ def judge(run: Path) -> None:
     evals = evaluations(run)
     store = CheckpointStore(rundir.checkpoint_dir(run), keep=1)
     on_disk = {int(p.stem.split("-")[1]): p for p in store.periodic()}
-    for k in STREAKS:
-        i = stop_at(evals, k)
+    for k, share in RULES:
+        i = stop_at(evals, k, share)
         if i is None or str(evals[i]["iteration"]) in record:
             continue
         it = int(evals[i]["iteration"])
@@ -110,9 +113,10 @@ def section(runs: dict[int, Path] = RUNS) -> list[str]:
         record = judged(run)
         lines += ["", "| stop rule | stops after iteration | timesteps | hours | its evaluation "
                   "| on 100 new episodes | at 1,000 steps |", "|---|---|---|---|---|---|---|"]
-        for k in STREAKS:
-            i = stop_at(evals, k)
-            rule = f"{k} evaluation{'s' * (k > 1)} in a row at 6,000"
+        for k, share in RULES:
+            i = stop_at(evals, k, share)
+            rule = f"{k} evaluation{'s' * (k > 1)} in a row at 6,000" + (
+                f", each with {share:.0%} at 1,000 steps" if share else "")
             if i is None:
                 lines.append(f"| {rule} | not yet | | | | | |")
                 continue

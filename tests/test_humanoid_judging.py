@@ -11,3 +11,10 @@ def test_a_streak_of_k_stops_after_the_kth_evaluation_in_a_row_at_the_level():
     assert stop_at(evals, 3) == 5
     assert stop_at(evals, 4) is None
     assert stop_at([], 1) is None
+
+
+def test_a_share_rule_also_asks_for_episodes_at_the_time_limit():
+    evals = [{"mean": 6_500, "share": 0.8}, {"mean": 6_100, "share": 0.95},
+             {"mean": 5_900, "share": 0.99}]
+    assert stop_at(evals, 1, 0.9) == 1 and stop_at(evals, 1) == 0
+    assert stop_at(evals, 2, 0.9) is None
