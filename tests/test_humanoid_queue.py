@@ -77,7 +77,7 @@ def check_scored(measures, path: Path, budget: int) -> list[dict[str, str]]:
 
 @pytest.mark.slow
 def test_a_tiny_queue_trains_evaluates_and_is_written(mh, tmp_path, monkeypatch):
-    small = {"es.population": "4", "eval.every": "2"}
+    small = {"es.population": "4", "eval.every": "2", "eval.episodes": "5"}  # a tiny budget
     queue = {v: {**mh.VARIANTS[v], **small} for v in ("mlp-240", "linear-240")}
     longer = {"linear-240": 4000}
     mh.run_all(tmp_path, 2000, queue, longer)
